@@ -1,0 +1,49 @@
+# Two set-up commands: `make run` and `make test`. Both are idempotent.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+DEBS   := libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libegl1 libgl1 libgomp1
+# Set OPEN3D_EXTRA=cuda to install the CUDA `open3d` build instead of `open3d-cpu`.
+OPEN3D_EXTRA ?= cpu
+
+.PHONY: run test bench lint system-deps setup clean
+
+run: setup
+	$(VENV)/bin/pointshape run pipelines/wine_bottle.yaml --out outputs/wine_bottle
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) -m pytest tests/benchmarks --benchmark-enable --benchmark-only -q -s
+
+lint: setup
+	$(VENV)/bin/ruff check pointshape tests
+
+setup: system-deps $(STAMP)
+
+# Debian libraries that Open3D needs (it imports libusb; renders through Vulkan/lavapipe).
+system-deps:
+	@missing=""; for p in $(DEBS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    echo "installing Debian packages:$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
+	  else \
+	    echo "Open3D needs Debian packages that are missing. Run:"; \
+	    echo "  sudo apt-get install -y$$missing"; \
+	    echo "then run make again."; exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[$(OPEN3D_EXTRA),dev]"
+	touch $(STAMP)
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache .benchmarks

@@ -1,0 +1,5 @@
+import sys
+
+from pointshape.cli import main
+
+sys.exit(main())

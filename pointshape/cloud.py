@@ -1,0 +1,84 @@
+"""Conversion between numpy arrays and Open3D tensor point clouds.
+
+The currency between pipeline stages is ``open3d.t.geometry.PointCloud`` in
+metres. Algorithms take and return numpy arrays; this module is the one place
+where the two meet. Per-point attributes are stored as (n_points, k) tensors
+(``station``, ``time``, ``orientation``, ``normals``, ``colors``, ``label``,
+``sigma``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from pointshape.errors import InputError
+
+
+def _o3d():
+    import open3d as o3d  # imported lazily: Open3D costs ~0.5 s to import
+
+    return o3d
+
+
+def check_points(points: np.typing.ArrayLike, min_points: int = 1, name: str = "points") -> np.ndarray:
+    """Coerce to a finite float64 array of shape (n_points, 3), or raise :class:`InputError`."""
+    arr = np.asarray(points, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"Expected {name} of shape (n_points, 3), got shape {arr.shape}")
+    if arr.shape[0] < min_points:
+        raise InputError(f"Expected at least {min_points} {name}, got {arr.shape[0]}")
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{name} contain NaN or inf in {int(bad.sum())} rows (first: row {first})")
+    return arr
+
+
+def to_cloud(points: np.typing.ArrayLike, **attributes: np.typing.ArrayLike):
+    """Build an ``open3d.t.geometry.PointCloud`` from points and per-point attributes.
+
+    Parameters
+    ----------
+    points : array-like, shape (n_points, 3)
+        Positions in metres.
+    **attributes : array-like, shape (n_points,) or (n_points, k)
+        Per-point attributes; 1-D arrays become (n_points, 1).
+    """
+    o3d = _o3d()
+    pts = check_points(points, min_points=0)
+    pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(pts))
+    for key, value in attributes.items():
+        arr = np.asarray(value)
+        if arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.shape[0] != pts.shape[0]:
+            raise InputError(
+                f"attribute {key!r} has {arr.shape[0]} rows, expected {pts.shape[0]} (one per point)"
+            )
+        pcd.point[key] = o3d.core.Tensor(np.ascontiguousarray(arr))
+    return pcd
+
+
+def points_of(pcd) -> np.ndarray:
+    """Positions of a tensor point cloud as a float64 array, shape (n_points, 3)."""
+    return pcd.point.positions.numpy().astype(np.float64, copy=False)
+
+
+def attributes_of(pcd) -> dict[str, np.ndarray]:
+    """All per-point attributes except positions, as numpy arrays."""
+    return {k: pcd.point[k].numpy() for k in pcd.point if k != "positions"}
+
+
+def select(pcd, mask: np.typing.ArrayLike):
+    """Return a new cloud with the points where ``mask`` is true (all attributes kept)."""
+    mask = np.asarray(mask, dtype=bool)
+    pts = points_of(pcd)
+    attrs: Mapping[str, np.ndarray] = attributes_of(pcd)
+    return to_cloud(pts[mask], **{k: v[mask] for k, v in attrs.items()})
+
+
+def n_points(pcd) -> int:
+    """Number of points of a tensor cloud."""
+    return int(pcd.point.positions.shape[0]) if "positions" in pcd.point else 0

@@ -1,0 +1,135 @@
+"""Pipeline configuration: a YAML file with an ordered list of steps discriminated by ``op``."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Annotated, Any, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from pointshape.errors import ConfigError
+from pointshape.pipeline.registry import StepParams, steps
+from pointshape.pipeline.yamlio import Lines, format_validation_error, load_mapping
+
+
+class PipelineHeader(BaseModel):
+    """Top-level keys of a pipeline file (besides ``steps``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    #: Default input (file or folder), relative to the pipeline file; ``--input`` overrides it.
+    input: str | None = None
+    #: Seed of every random step of the run.
+    seed: int = Field(0, ge=0)
+
+
+class Pipeline(PipelineHeader):
+    steps: list[Any] = Field(min_length=1)
+    #: Where the pipeline came from (for relative paths and messages).
+    source: Path = Path("<memory>")
+
+
+def _pipeline_model() -> type[BaseModel]:
+    registered = steps()
+    models = tuple(cls for cls, _ in registered.values())
+    step_union = Annotated[Union[models], Field(discriminator="op")]  # noqa: UP007
+
+    class _PipelineModel(PipelineHeader):
+        steps: list[step_union] = Field(min_length=1)  # type: ignore[valid-type]
+
+    return _PipelineModel
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def apply_override(data: dict[str, Any], assignment: str) -> dict[str, Any]:
+    """Apply one ``--set key.path=value`` to the raw pipeline mapping (returns a copy).
+
+    The first part of the path is a top-level key (``seed``, ``input``), ``steps``
+    followed by an index, or the ``id`` or ``op`` of one step.
+    """
+    key, sep, raw = assignment.partition("=")
+    parts = [p for p in key.strip().split(".") if p]
+    if not sep or not parts:
+        raise ConfigError(f"--set {assignment!r}: expected key.path=value")
+    data = copy.deepcopy(data)
+    node: Any = data
+    head = parts[0]
+    step_list = data.get("steps") if isinstance(data.get("steps"), list) else []
+    if head != "steps" and head not in PipelineHeader.model_fields:
+        matches = [
+            i for i, s in enumerate(step_list)
+            if isinstance(s, dict) and head in (s.get("id"), s.get("op"))
+        ]
+        if not matches:
+            known = sorted({str(s.get("id") or s.get("op")) for s in step_list if isinstance(s, dict)})
+            raise ConfigError(
+                f"--set {key}: no top-level key or step named {head!r}; "
+                f"steps: {', '.join(known)}; top-level keys: {', '.join(PipelineHeader.model_fields)}"
+            )
+        if len(matches) > 1:
+            raise ConfigError(
+                f"--set {key}: {len(matches)} steps have op {head!r}; give one of them an 'id' "
+                f"or use steps.<index>.{'.'.join(parts[1:])}"
+            )
+        parts = ["steps", matches[0], *parts[1:]]
+    for i, part in enumerate(parts[:-1]):
+        nxt: Any
+        if isinstance(node, list):
+            try:
+                nxt = node[int(part)]
+            except (ValueError, IndexError):
+                raise ConfigError(f"--set {key}: no list item {part!r}") from None
+        elif isinstance(node, dict):
+            nxt = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"--set {key}: {'.'.join(map(str, parts[: i + 1]))} is not a mapping")
+        node = nxt
+    last = parts[-1]
+    if isinstance(node, list):
+        try:
+            node[int(last)] = _parse_value(raw)
+        except (ValueError, IndexError):
+            raise ConfigError(f"--set {key}: no list item {last!r}") from None
+    elif isinstance(node, dict):
+        node[last] = _parse_value(raw)
+    else:
+        raise ConfigError(f"--set {key}: parent is not a mapping")
+    return data
+
+
+def parse_pipeline(
+    data: Any, source: str | Path = "<memory>", lines: Lines | None = None
+) -> Pipeline:
+    """Validate a raw pipeline mapping; every problem is reported at once."""
+    source = Path(source)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}:1: expected a mapping with 'name' and 'steps'")
+    try:
+        model = _pipeline_model().model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, str(source), lines or {}, data)) from None
+    return Pipeline(**{k: getattr(model, k) for k in PipelineHeader.model_fields},
+                    steps=list(model.steps), source=source)
+
+
+def load_pipeline(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Pipeline:
+    """Read, override (``--set``) and validate a pipeline YAML file."""
+    data, lines = load_mapping(path)
+    for assignment in overrides:
+        data = apply_override(data, assignment)
+    return parse_pipeline(data, path, lines)
+
+
+def step_label(index: int, params: StepParams) -> str:
+    """``"2:filter_outliers"`` or the step's id: how a step is named in messages and manifests."""
+    return params.id or f"{index}:{params.op}"  # type: ignore[attr-defined]
