@@ -36,6 +36,8 @@ class RunContext:
         Body of ``result.json``, filled by the steps.
     outputs : list of str
         Files the steps wrote (names relative to ``out_dir``).
+    meshes : dict
+        Triangle meshes made by steps (primitives), drawn by ``render`` and written by exports.
     """
 
     base_dir: Path
@@ -48,6 +50,8 @@ class RunContext:
     frames: FrameGraph = field(default_factory=FrameGraph)
     result: dict[str, Any] = field(default_factory=dict)
     outputs: list[str] = field(default_factory=list)
+    #: Named triangle meshes for renders and exports: ``name -> (vertices (n, 3), triangles (m, 3), rgb)``.
+    meshes: dict[str, tuple[Any, Any, tuple[float, float, float]]] = field(default_factory=dict)
     inputs: list[Path] = field(default_factory=list)
     #: Label of the step now running (set by the runner, used in messages).
     step: str = ""
