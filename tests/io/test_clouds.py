@@ -1,0 +1,53 @@
+import numpy as np
+import pytest
+
+from pointshape.cloud import points_of, to_cloud
+from pointshape.errors import DataFormatError
+from pointshape.io.clouds import read_cloud, write_cloud
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".pcd", ".xyz"])
+def test_write_read_roundtrip(tmp_path, suffix):
+    pts = np.random.default_rng(0).normal(size=(50, 3))
+    path = write_cloud(tmp_path / f"c{suffix}", to_cloud(pts))
+    back = points_of(read_cloud(path))
+    np.testing.assert_allclose(back, pts, atol=1e-5)
+    assert not list(tmp_path.glob(".*tmp*")), "temporary file left behind"
+
+
+def test_missing_file_raises_instead_of_empty_cloud(tmp_path):
+    with pytest.raises(DataFormatError, match="file not found"):
+        read_cloud(tmp_path / "nope.ply")
+
+
+def test_unknown_suffix(tmp_path):
+    p = tmp_path / "c.foo"
+    p.write_text("1 2 3\n")
+    with pytest.raises(DataFormatError, match="unknown point-cloud suffix '.foo'"):
+        read_cloud(p)
+
+
+def test_text_errors_name_the_line(tmp_path):
+    p = tmp_path / "c.xyz"
+    p.write_text("x y z\n1 2 3\n4 five 6\n")
+    with pytest.raises(DataFormatError, match=r"c.xyz:3: expected three numbers"):
+        read_cloud(p)
+    p.write_text("1 2 3\n4 nan 6\n")
+    with pytest.raises(DataFormatError, match=r":2: non-finite"):
+        read_cloud(p)
+    p.write_text("1 2\n")
+    with pytest.raises(DataFormatError, match="at least 3 columns"):
+        read_cloud(p)
+
+
+def test_csv_with_header(tmp_path):
+    p = tmp_path / "c.csv"
+    p.write_text("x,y,z\n1,2,3\n4,5,6\n")
+    np.testing.assert_allclose(points_of(read_cloud(p)), [[1, 2, 3], [4, 5, 6]])
+
+
+def test_ply_garbage_is_an_error(tmp_path):
+    p = tmp_path / "c.ply"
+    p.write_bytes(b"not a ply file at all")
+    with pytest.raises(DataFormatError, match="no points"):
+        read_cloud(p)
