@@ -1,0 +1,545 @@
+"""Geometric least-squares fits of spheres, cylinders and planes to points.
+
+Each fit minimises the orthogonal point-to-surface distances with
+:func:`scipy.optimize.least_squares` (analytic Jacobians), optionally with a
+robust loss (``soft_l1``, ``huber``, ``cauchy``) for left-over outliers, and
+returns a :class:`~pointshape.primitives.model.Primitive` with the RMS residual
+and standard errors of the parameters from the Jacobian at the solution:
+
+.. math::
+
+    \\operatorname{cov}(\\theta) = \\hat\\sigma^2 (J^T W J)^{-1}, \\qquad
+    \\hat\\sigma^2 = \\frac{\\sum_i w_i r_i^2}{\\sum_i w_i - p}
+
+with IRLS weights :math:`w_i = \\rho'(r_i^2 / f^2)` of the robust loss
+(:math:`w_i = 1` for the plain least squares). Initialisation: an algebraic
+(Kasa) sphere; for the cylinder, a vectorised search over axis directions, each
+with an algebraic circle fit of the projected points, refined from the best
+few; for the plane, PCA (the exact total-least-squares plane).
+
+Directions are reported with a canonical sign: positive z component (positive x,
+then y, when the vector lies in a coordinate plane).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from pointshape.cloud import check_points
+from pointshape.errors import InputError
+from pointshape.primitives.model import Primitive
+
+Loss = Literal["linear", "soft_l1", "huber", "cauchy"]
+LOSSES = ("linear", "soft_l1", "huber", "cauchy")
+
+#: Relative singular-value threshold below which points count as collinear / coplanar.
+_DEGENERATE_RTOL = 1e-7
+#: Number of candidate axis directions searched to initialise a cylinder (hemisphere).
+N_AXIS_DIRECTIONS = 96
+
+
+# --------------------------------------------------------------------------- helpers
+def _canonical(v: np.ndarray) -> np.ndarray:
+    """Unit vector with a canonical sign: z > 0, else x > 0, else y > 0."""
+    v = np.asarray(v, dtype=np.float64)
+    v = v / np.linalg.norm(v)
+    for i in (2, 0, 1):
+        if abs(v[i]) > 1e-9:
+            return v if v[i] > 0 else -v
+    return v
+
+
+def _basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors that make ``(e1, e2, d)`` a right-handed orthonormal frame."""
+    d = d / np.linalg.norm(d)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(helper, d)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d, e1)
+
+
+def _frame(e1: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Right-handed frame with columns ``[e1, e2, d]`` (``e1`` re-orthogonalised against ``d``)."""
+    e1 = e1 - (e1 @ d) * d
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(d, e1), d])
+
+
+def _check_loss(loss: str, f_scale: float | None) -> None:
+    if loss not in LOSSES:
+        raise InputError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    if f_scale is not None and not (np.isfinite(f_scale) and f_scale > 0):
+        raise InputError(f"f_scale must be a positive number of metres, got {f_scale!r}")
+
+
+def _check_spread(points, min_points: int, shape: str, need: int) -> tuple[np.ndarray, np.ndarray]:
+    """Validate points and their spread; return (points, singular values of the centred points).
+
+    ``need`` is the rank the fit needs: 2 (not collinear) or 3 (not coplanar).
+    """
+    x = check_points(points, min_points=min_points, name=f"points (to fit a {shape})")
+    s = np.linalg.svd(x - x.mean(axis=0), compute_uv=False)
+    if s[0] <= 1e-12 * max(1.0, np.abs(x).max()):
+        raise InputError(f"Cannot fit a {shape}: all {x.shape[0]} points are identical")
+    if s[1] <= _DEGENERATE_RTOL * s[0]:
+        raise InputError(f"Cannot fit a {shape}: the {x.shape[0]} points are collinear")
+    if need >= 3 and s[2] <= _DEGENERATE_RTOL * s[0]:
+        raise InputError(
+            f"Cannot fit a {shape}: the {x.shape[0]} points are coplanar "
+            f"(a {shape} through them is undetermined)"
+        )
+    return x, s
+
+
+def _irls_weights(r: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
+    """``rho'(z)`` of scipy's robust losses at ``z = (r / f_scale)^2`` (1 for linear)."""
+    if loss == "linear":
+        return np.ones_like(r)
+    z = (r / f_scale) ** 2
+    if loss == "soft_l1":
+        return 1.0 / np.sqrt(1.0 + z)
+    if loss == "huber":
+        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
+    return 1.0 / (1.0 + z)  # cauchy
+
+
+def _covariance(jac: np.ndarray, r: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``sigma^2 (J^T W J)^-1`` with the weighted residual variance; inf where undetermined."""
+    n, p = jac.shape
+    dof = float(w.sum()) - p
+    if dof <= 0:
+        return np.full((p, p), np.inf)
+    sigma2 = float((w * r * r).sum()) / dof
+    jtj = jac.T @ (w[:, None] * jac)
+    try:
+        cond = np.linalg.cond(jtj)
+    except np.linalg.LinAlgError:
+        cond = np.inf
+    if not np.isfinite(cond) or cond > 1e14:
+        return np.full((p, p), np.inf)
+    return sigma2 * np.linalg.inv(jtj)
+
+
+def _solve(
+    residual_jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    theta0: np.ndarray,
+    loss: str,
+    f_scale: float | None,
+    max_nfev: int | None = None,
+) -> tuple[np.ndarray, float]:
+    """Run ``least_squares`` (trust-region reflective) on a combined residual/Jacobian function.
+
+    Returns the solution and the ``f_scale`` used (estimated from the residuals at
+    ``theta0`` as 2 x 1.4826 MAD when not given).
+    """
+    if loss != "linear" and f_scale is None:
+        r0 = residual_jac(theta0)[0]
+        f_scale = max(2.0 * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-9)
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def get(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = theta.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = residual_jac(theta)
+        return cache[key]
+
+    res = least_squares(
+        lambda t: get(t)[0], theta0, jac=lambda t: get(t)[1], loss=loss,
+        f_scale=1.0 if f_scale is None else f_scale, method="trf", x_scale="jac",
+        max_nfev=max_nfev,
+    )
+    return res.x, (1.0 if f_scale is None else f_scale)
+
+
+# --------------------------------------------------------------------------- sphere
+def _sphere_algebraic(x: np.ndarray) -> tuple[np.ndarray, float]:
+    """Kasa fit ``|x|^2 = 2 c.x + (r^2 - |c|^2)``, linear least squares on centred points."""
+    m = x.mean(axis=0)
+    y = x - m
+    a = np.column_stack([2.0 * y, np.ones(len(y))])
+    sol, *_ = np.linalg.lstsq(a, (y * y).sum(axis=1), rcond=None)
+    c = sol[:3]
+    r2 = sol[3] + c @ c
+    return c + m, float(np.sqrt(max(r2, 1e-24)))
+
+
+def _sphere_residual_jac(x: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    y = x - theta[:3]
+    dist = np.maximum(np.linalg.norm(y, axis=1), 1e-15)
+    jac = np.empty((len(x), 4))
+    jac[:, :3] = -y / dist[:, None]
+    jac[:, 3] = -1.0
+    return dist - theta[3], jac
+
+
+def fit_sphere(
+    points: np.typing.ArrayLike,
+    *,
+    loss: Loss = "linear",
+    f_scale: float | None = None,
+    center0: np.typing.ArrayLike | None = None,
+    radius0: float | None = None,
+) -> Primitive:
+    """Fit a sphere by geometric least squares.
+
+    Minimises :math:`\\sum_i \\rho((\\lVert x_i - c \\rVert - r)^2)` over the centre
+    :math:`c` and radius :math:`r`, starting from the algebraic (Kasa) fit.
+
+    Parameters
+    ----------
+    points : array-like, shape (n_points, 3)
+        At least 4 points, not coplanar.
+    loss : {"linear", "soft_l1", "huber", "cauchy"}
+        Robust loss of :func:`scipy.optimize.least_squares`.
+    f_scale : float, optional
+        Soft inlier margin of the robust loss, metres (default: 2 x 1.4826 MAD of the
+        initial residuals).
+    center0 : array-like, shape (3,), optional
+        Initial centre (with ``radius0``) instead of the algebraic fit.
+    radius0 : float, optional
+
+    Returns
+    -------
+    Primitive
+        ``type="sphere"``, ``center``, ``radius``, ``rms``, ``std_errors`` with
+        ``radius`` and ``center`` (metres).
+
+    Raises
+    ------
+    InputError
+        Fewer than 4 points, NaN, identical, collinear or coplanar points, bad loss.
+    """
+    _check_loss(loss, f_scale)
+    x, _ = _check_spread(points, 4, "sphere", need=3)
+    if center0 is not None and radius0 is not None:
+        c0, r0 = np.asarray(center0, dtype=np.float64).reshape(3), float(radius0)
+    else:
+        c0, r0 = _sphere_algebraic(x)
+    theta, f = _solve(lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale)
+    r, jac = _sphere_residual_jac(x, theta)
+    if theta[3] < 0:  # the residual is symmetric in the radius' sign
+        theta[3] = -theta[3]
+        r, jac = _sphere_residual_jac(x, theta)
+    cov = _covariance(jac, r, _irls_weights(r, loss, f))
+    return Primitive(
+        type="sphere", center=theta[:3].copy(), radius=float(theta[3]),
+        rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
+        std_errors={"radius": float(np.sqrt(cov[3, 3])),
+                    "center": float(np.sqrt(np.trace(cov[:3, :3])))},
+    )
+
+
+# --------------------------------------------------------------------------- cylinder
+def _fibonacci_hemisphere(n: int) -> np.ndarray:
+    """``n`` roughly uniform unit vectors on the upper hemisphere (z >= 0)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - i / n
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    rho = np.sqrt(1.0 - z * z)
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+
+
+def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Algebraic circle fit of the points projected along each direction, vectorised.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, 3)
+        Centred points.
+    dirs : ndarray, shape (D, 3)
+        Unit candidate axes.
+
+    Returns
+    -------
+    rms : ndarray, shape (D,)
+        Geometric RMS of the circle fit in each projection.
+    centers : ndarray, shape (D, 3)
+        Circle centres (points on the candidate axes), in the centred frame.
+    radii : ndarray, shape (D,)
+    """
+    helper = np.where(np.abs(dirs[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(helper, dirs)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(dirs, e1)
+    u = e1 @ y.T  # (D, n)
+    v = e2 @ y.T
+    a = np.stack([2 * u, 2 * v, np.ones_like(u)], axis=2)  # (D, n, 3)
+    b = u * u + v * v
+    ata = np.einsum("dni,dnj->dij", a, a)
+    atb = np.einsum("dni,dn->di", a, b)
+    ata += np.eye(3) * (1e-12 * np.trace(ata, axis1=1, axis2=2))[:, None, None]
+    sol = np.linalg.solve(ata, atb[..., None])[..., 0]
+    cu, cv = sol[:, 0], sol[:, 1]
+    radii = np.sqrt(np.maximum(sol[:, 2] + cu * cu + cv * cv, 1e-24))
+    resid = np.hypot(u - cu[:, None], v - cv[:, None]) - radii[:, None]
+    rms = np.sqrt(np.mean(resid * resid, axis=1))
+    centers = cu[:, None] * e1 + cv[:, None] * e2
+    return rms, centers, radii
+
+
+def _cylinder_residual_jac(
+    x: np.ndarray, theta: np.ndarray, p0: np.ndarray, d0: np.ndarray, e1: np.ndarray, e2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Residual ``|(x - p) - ((x - p).d) d| - R`` and its Jacobian.
+
+    ``theta = (a, b, u, v, R)``: axis ``d = (d0 + a e1 + b e2) / |.|``, axis point
+    ``p = p0 + u e1 + v e2`` (written out by hand: no library has this parametrisation).
+    """
+    a, b, u, v, radius = theta
+    g = d0 + a * e1 + b * e2
+    gn = np.linalg.norm(g)
+    d = g / gn
+    y = x - (p0 + u * e1 + v * e2)
+    t = y @ d
+    w = y - t[:, None] * d
+    rho = np.maximum(np.linalg.norm(w, axis=1), 1e-15)
+    we1 = (w @ e1) / rho
+    we2 = (w @ e2) / rho
+    jac = np.empty((len(x), 5))
+    jac[:, 0] = -t * we1 / gn
+    jac[:, 1] = -t * we2 / gn
+    jac[:, 2] = -we1
+    jac[:, 3] = -we2
+    jac[:, 4] = -1.0
+    return rho - radius, jac
+
+
+def fit_cylinder(
+    points: np.typing.ArrayLike,
+    *,
+    loss: Loss = "linear",
+    f_scale: float | None = None,
+    axis0: np.typing.ArrayLike | None = None,
+    n_starts: int = 2,
+    n_directions: int = N_AXIS_DIRECTIONS,
+) -> Primitive:
+    """Fit a finite cylinder by geometric least squares.
+
+    Minimises the squared distances to the cylinder surface over the axis direction
+    (2 parameters), a point on the axis (2), and the radius. The height is the extent
+    of the points along the axis and the centre the midpoint of that axis segment.
+
+    Parameters
+    ----------
+    points : array-like, shape (n_points, 3)
+        At least 6 points, not coplanar.
+    loss, f_scale
+        As in :func:`fit_sphere`.
+    axis0 : array-like, shape (3,), optional
+        A guess of the axis; it is refined along with the best searched directions.
+    n_starts : int
+        How many of the best searched directions are refined by least squares.
+    n_directions : int
+        Candidate directions (over a hemisphere, plus the three principal axes) scored
+        by an algebraic circle fit of the projected points.
+
+    Returns
+    -------
+    Primitive
+        ``type="cylinder"``, ``center``, ``axis`` (unit), ``radius``, ``height``,
+        ``frame``, ``rms``, ``std_errors`` with ``radius``, ``center`` (of the axis line,
+        perpendicular to it; metres) and ``axis_deg``.
+
+    Raises
+    ------
+    InputError
+        Fewer than 6 points, NaN, identical, collinear or coplanar points, bad loss.
+    """
+    _check_loss(loss, f_scale)
+    if n_starts < 1 or n_directions < 1:
+        raise InputError(f"n_starts and n_directions must be >= 1, got {n_starts}, {n_directions}")
+    x, _ = _check_spread(points, 6, "cylinder", need=3)
+    m = x.mean(axis=0)
+    y = x - m
+    _, _, vt = np.linalg.svd(y, full_matrices=False)
+    cands = [_fibonacci_hemisphere(n_directions), vt]
+    if axis0 is not None:
+        a0 = np.asarray(axis0, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(a0)) or np.linalg.norm(a0) == 0:
+            raise InputError(f"axis0 must be a finite non-zero vector, got {a0.tolist()}")
+        cands.append((a0 / np.linalg.norm(a0))[None])
+    dirs = np.vstack(cands)
+    rms, centers, radii = _circle_scores(y, dirs)
+    order = np.argsort(rms)
+    starts = list(order[:n_starts])
+    if axis0 is not None and len(dirs) - 1 not in starts:
+        starts.append(len(dirs) - 1)
+    best = None
+    for k in starts:
+        d0 = dirs[k]
+        e1, e2 = _basis(d0)
+        p0 = m + centers[k]
+
+        def fun(t, p0=p0, d0=d0, e1=e1, e2=e2):
+            return _cylinder_residual_jac(x, t, p0, d0, e1, e2)
+
+        theta, f = _solve(fun, np.array([0.0, 0.0, 0.0, 0.0, radii[k]]), loss, f_scale)
+        r = fun(theta)[0]
+        cost = float(np.sum(r * r))
+        if best is None or cost < best[0]:
+            best = (cost, theta, p0, d0, e1, e2, f)
+    _, theta, p0, d0, e1, e2, f = best
+    g = d0 + theta[0] * e1 + theta[1] * e2
+    d = _canonical(g)
+    p = p0 + theta[2] * e1 + theta[3] * e2
+    radius = abs(float(theta[4]))
+    # Re-centre the parametrisation at the solution for clean standard errors.
+    t = (x - p) @ d
+    p = p + d * t.mean()
+    f1, f2 = _basis(d)
+    r, jac = _cylinder_residual_jac(x, np.array([0.0, 0.0, 0.0, 0.0, radius]), p, d, f1, f2)
+    cov = _covariance(jac, r, _irls_weights(r, loss, f))
+    t = (x - p) @ d
+    tmin, tmax = float(t.min()), float(t.max())
+    center = p + d * 0.5 * (tmin + tmax)
+    return Primitive(
+        type="cylinder", center=center, axis=d, radius=radius, height=tmax - tmin,
+        frame=_frame(f1, d), rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
+        std_errors={
+            "radius": float(np.sqrt(cov[4, 4])),
+            "center": float(np.sqrt(cov[2, 2] + cov[3, 3])),
+            "axis_deg": float(np.degrees(np.sqrt(cov[0, 0] + cov[1, 1]))),
+        },
+    )
+
+
+# --------------------------------------------------------------------------- plane
+def _plane_residual_jac(
+    x: np.ndarray, theta: np.ndarray, c0: np.ndarray, n0: np.ndarray, e1: np.ndarray,
+    e2: np.ndarray, two_sided: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One face: ``n.(x - c0) - s``; two faces: ``|n.(x - c0) - s| - h``; with Jacobians.
+
+    ``theta = (a, b, s[, h])``, ``n = (n0 + a e1 + b e2) / |.|``.
+    """
+    a, b, s = theta[:3]
+    g = n0 + a * e1 + b * e2
+    gn = np.linalg.norm(g)
+    n = g / gn
+    y = x - c0
+    dist = y @ n
+    # d(n.y)/da = y.(I - n n^T) e1 / |g|
+    ye1 = (y @ e1 - dist * (n @ e1)) / gn
+    ye2 = (y @ e2 - dist * (n @ e2)) / gn
+    r = dist - s
+    if not two_sided:
+        return r, np.column_stack([ye1, ye2, -np.ones(len(x))])
+    sign = np.where(r >= 0, 1.0, -1.0)
+    jac = np.column_stack([sign * ye1, sign * ye2, -sign, -np.ones(len(x))])
+    return np.abs(r) - theta[3], jac
+
+
+def fit_plane(
+    points: np.typing.ArrayLike,
+    *,
+    loss: Loss = "linear",
+    f_scale: float | None = None,
+    two_sided: bool | Literal["auto"] = False,
+) -> Primitive:
+    """Fit a plane (a bounded rectangle) by orthogonal least squares.
+
+    The plain fit is PCA (exact total least squares); a robust loss refines it with
+    :func:`scipy.optimize.least_squares`. ``two_sided=True`` fits a slab, two parallel
+    faces ``|n.(x - c) | = t/2``: both faces of a board traced by two fingers give one
+    plane through the mid-surface and its thickness. ``"auto"`` keeps the slab only when
+    it halves the RMS of the one-face fit.
+
+    Parameters
+    ----------
+    points : array-like, shape (n_points, 3)
+        At least 3 points, not collinear.
+    loss, f_scale
+        As in :func:`fit_sphere`.
+    two_sided : bool or "auto"
+
+    Returns
+    -------
+    Primitive
+        ``type="plane"``, ``center`` (centre of the extent rectangle, on the mid-surface),
+        ``normal`` (unit), ``extent`` ``(w, d)`` (ranges along the in-plane principal axes,
+        ``w >= d``), ``thickness``, ``frame`` ``[e1, e2, normal]``, ``rms``, ``std_errors``
+        with ``normal_deg``, ``offset`` and ``center`` (metres).
+
+    Raises
+    ------
+    InputError
+        Fewer than 3 points (4 for a slab), NaN, identical or collinear points, bad loss.
+    """
+    _check_loss(loss, f_scale)
+    if two_sided not in (True, False, "auto"):
+        raise InputError(f"two_sided must be true, false or 'auto', got {two_sided!r}")
+    if two_sided == "auto":
+        one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False)
+        if one.n_points < 5:
+            return one
+        two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True)
+        return two if two.rms < 0.5 * one.rms else one
+    x, _ = _check_spread(points, 4 if two_sided else 3, "plane", need=2)
+    c0 = x.mean(axis=0)
+    _, _, vt = np.linalg.svd(x - c0, full_matrices=False)
+    n0 = vt[2]
+    e1, e2 = vt[0], vt[1]
+
+    def fun(t):
+        return _plane_residual_jac(x, t, c0, n0, e1, e2, bool(two_sided))
+
+    if two_sided:
+        theta0 = np.array([0.0, 0.0, 0.0, float(np.mean(np.abs((x - c0) @ n0)))])
+    else:
+        theta0 = np.zeros(3)
+    if loss == "linear" and not two_sided:
+        theta, f = theta0, 1.0  # PCA is the exact least-squares plane
+    else:
+        theta, f = _solve(fun, theta0, loss, f_scale)
+    g = n0 + theta[0] * e1 + theta[1] * e2
+    n = g / np.linalg.norm(g)
+    offset_point = c0 + n * theta[2]
+    half = abs(float(theta[3])) if two_sided else 0.0
+    # Re-centre for the standard errors: theta = 0 at the solution.
+    f1 = e1 - (e1 @ n) * n
+    f1 /= np.linalg.norm(f1)
+    f2 = np.cross(n, f1)
+    theta_hat = np.array([0.0, 0.0, 0.0, half]) if two_sided else np.zeros(3)
+    r, jac = _plane_residual_jac(x, theta_hat, offset_point, n, f1, f2, bool(two_sided))
+    cov = _covariance(jac, r, _irls_weights(r, loss, f))
+    # Extent: ranges along the principal in-plane axes.
+    y = x - offset_point
+    u, v = y @ f1, y @ f2
+    w_rng, d_rng = float(np.ptp(u)), float(np.ptp(v))
+    if d_rng > w_rng:  # first in-plane axis along the larger extent (frame stays right-handed)
+        f1, f2, u, v, w_rng, d_rng = f2, -f1, v, -u, d_rng, w_rng
+    center = offset_point + f1 * 0.5 * (u.max() + u.min()) + f2 * 0.5 * (v.max() + v.min())
+    nc = _canonical(n)
+    if nc @ n < 0:  # keep the frame right-handed after flipping the normal
+        f2 = -f2
+    frame = np.column_stack([f1, f2, nc])
+    return Primitive(
+        type="plane", center=center, normal=nc, extent=(w_rng, d_rng), thickness=2.0 * half,
+        frame=frame, rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
+        std_errors={
+            "normal_deg": float(np.degrees(np.sqrt(cov[0, 0] + cov[1, 1]))),
+            "offset": float(np.sqrt(cov[2, 2])),
+            "center": float(np.sqrt(cov[2, 2])),
+        },
+    )
+
+
+_FITTERS: dict[str, Callable[..., Primitive]] = {
+    "sphere": fit_sphere, "cylinder": fit_cylinder, "plane": fit_plane,
+}
+
+
+def fit_primitive(points: np.typing.ArrayLike, shape: str, **kwargs) -> Primitive:
+    """Dispatch to :func:`fit_sphere`, :func:`fit_cylinder` or :func:`fit_plane` by name."""
+    try:
+        fitter = _FITTERS[shape]
+    except KeyError:
+        raise InputError(
+            f"unknown primitive {shape!r}: expected one of {', '.join(_FITTERS)}"
+        ) from None
+    return fitter(points, **kwargs)

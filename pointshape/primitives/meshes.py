@@ -1,0 +1,162 @@
+"""Triangle meshes of primitives, and their export to PLY and OBJ.
+
+Meshes are built with Open3D's generators (``TriangleMesh.create_sphere``,
+``create_cylinder`` (with caps), ``create_box``) in the primitive's own frame and
+moved into place; a plane of no thickness becomes a double-sided quad. The
+library form is plain arrays, ``(vertices (n, 3) float64, triangles (m, 3) int32)``;
+:func:`to_open3d` and :func:`write_mesh` convert and write by suffix.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pointshape.errors import DataFormatError, InputError
+from pointshape.primitives.model import Primitive
+
+MESH_SUFFIXES = (".ply", ".obj")
+
+#: Colours of primitive types in renders and exports (RGB in 0..1).
+TYPE_COLORS: dict[str, tuple[float, float, float]] = {
+    "sphere": (0.90, 0.45, 0.10),
+    "cylinder": (0.15, 0.55, 0.85),
+    "plane": (0.30, 0.70, 0.30),
+}
+
+
+def _o3d():
+    import open3d as o3d  # lazily: Open3D is slow to import
+
+    return o3d
+
+
+def _positive(value: float | None, what: str, prim: Primitive) -> float:
+    if value is None or not np.isfinite(value) or value <= 0:
+        raise InputError(
+            f"cannot mesh a {prim.type}: {what} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle mesh of a primitive.
+
+    Parameters
+    ----------
+    prim : Primitive
+        A sphere (``center``, ``radius``), a cylinder (``center``, ``radius``, ``height``,
+        ``frame``), or a plane (``center``, ``extent``, ``thickness``, ``frame``).
+    resolution : int
+        Segments around a sphere or cylinder (at least 3).
+
+    Returns
+    -------
+    vertices : ndarray of float64, shape (n_vertices, 3)
+    triangles : ndarray of int32, shape (n_triangles, 3)
+        Counter-clockwise seen from outside.
+
+    Raises
+    ------
+    InputError
+        Missing or non-positive sizes, bad resolution.
+    """
+    if not isinstance(resolution, int | np.integer) or resolution < 3:
+        raise InputError(f"resolution must be an integer >= 3, got {resolution!r}")
+    o3d = _o3d()
+    center = np.asarray(prim.center, dtype=np.float64).reshape(3)
+    frame = np.asarray(prim.frame, dtype=np.float64).reshape(3, 3)
+    if prim.type == "sphere":
+        mesh = o3d.geometry.TriangleMesh.create_sphere(
+            radius=_positive(prim.radius, "radius", prim), resolution=max(resolution // 2, 2))
+        verts = np.asarray(mesh.vertices) + center
+        return verts, np.asarray(mesh.triangles, dtype=np.int32)
+    if prim.type == "cylinder":
+        mesh = o3d.geometry.TriangleMesh.create_cylinder(
+            radius=_positive(prim.radius, "radius", prim),
+            height=_positive(prim.height, "height", prim), resolution=resolution, split=1)
+        local, tris = np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int32)
+    else:
+        if prim.extent is None:
+            raise InputError("cannot mesh a plane without an extent")
+        w = _positive(prim.extent[0], "extent[0]", prim)
+        d = _positive(prim.extent[1], "extent[1]", prim)
+        t = float(prim.thickness or 0.0)
+        if t > 0:
+            mesh = o3d.geometry.TriangleMesh.create_box(w, d, t)  # corner at the origin
+            local = np.asarray(mesh.vertices) - [w / 2, d / 2, t / 2]
+            tris = np.asarray(mesh.triangles, dtype=np.int32)
+        else:
+            local = np.array([[-w, -d, 0], [w, -d, 0], [w, d, 0], [-w, d, 0]]) / 2.0
+            front = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
+            tris = np.vstack([front, front[:, ::-1]])  # both sides visible
+    return local @ frame.T + center, tris
+
+
+def to_open3d(vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
+              color: tuple[float, float, float] | None = None):
+    """Legacy ``open3d.geometry.TriangleMesh`` from arrays, with vertex normals and a colour."""
+    o3d = _o3d()
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(f"Expected vertices of shape (n, 3), got shape {v.shape}")
+    if t.ndim != 2 or t.shape[1] != 3 or (t.size and (t.min() < 0 or t.max() >= len(v))):
+        raise InputError(
+            f"Expected triangles of shape (m, 3) indexing {len(v)} vertices, got shape {t.shape}"
+        )
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v),
+                                     o3d.utility.Vector3iVector(t.astype(np.int32)))
+    mesh.compute_vertex_normals()
+    if color is not None:
+        mesh.paint_uniform_color(np.asarray(color, dtype=np.float64))
+    return mesh
+
+
+def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
+               color: tuple[float, float, float] | None = None) -> Path:
+    """Write a triangle mesh to PLY (binary) or OBJ by suffix, atomically.
+
+    Raises
+    ------
+    DataFormatError
+        Unknown suffix, or Open3D could not write.
+    """
+    o3d = _o3d()
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise DataFormatError(
+            f"cannot write a mesh as {suffix!r}: expected one of {', '.join(MESH_SUFFIXES)}",
+            path=path)
+    mesh = to_open3d(vertices, triangles, color)
+    mesh.triangle_normals = o3d.utility.Vector3dVector()  # OBJ cannot hold them; PLY need not
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Written under its final name in a private folder beside it, then renamed into place.
+    tmp_dir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        tmp = tmp_dir / path.name
+        ok = o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False,
+                                        write_vertex_colors=color is not None,
+                                        print_progress=False)
+        if not ok or not tmp.is_file():
+            raise DataFormatError("Open3D could not write the mesh", path=path)
+        os.replace(tmp, path)
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+    return path
+
+
+def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a PLY/OBJ triangle mesh back into ``(vertices, triangles)`` arrays."""
+    o3d = _o3d()
+    path = Path(path)
+    if not path.is_file():
+        raise DataFormatError("file not found", path=path)
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    if len(mesh.vertices) == 0:
+        raise DataFormatError("no vertices could be read", path=path)
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int32)
