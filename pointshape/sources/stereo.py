@@ -1,0 +1,575 @@
+"""Stereo source: disparity, depth, 3-D points and horopter segmentation (paper section V-A).
+
+The chain, for a rectified pair (``StereoRig.rectify`` makes one from raw images):
+
+1. :func:`compute_disparity`: matching cost and aggregation by OpenCV, then the
+   clean-up the paper describes (its SVS library: "reduces ... the mismatched errors
+   at half occluded areas", then "a median filter to interpolate the dense disparity
+   map"): left-right consistency check, speckle filter, hole filling, median filter.
+
+   - ``method="sgbm"`` (default): OpenCV ``StereoSGBM`` (semi-global matching, 3-way),
+   - ``method="bm"``: OpenCV ``StereoBM``, i.e. SAD block matching as in the paper.
+
+   Both use the same post-processing; both give sub-pixel (1/16 px) disparities.
+2. :func:`depth_from_disparity` and :func:`points_from_disparity` (``cv2.reprojectImageTo3D``
+   with the rig's ``Q``): points in the rectified left frame, then the left camera frame
+   (``R1^T``), then the world frame (``camera_left2world``).
+3. :func:`cloud_from_disparity`: the points and their colours as an Open3D tensor cloud.
+4. :func:`horopter_mask`: the pixels in front of the horopter of the verged cameras
+   (inside the Vieth-Mueller circle), cleaned by median and speckle filters;
+   :func:`segment_image` blacks out the rest as in the paper's Fig. 9.
+
+Disparity maps are float32 arrays in pixels with NaN where there is no estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from pointshape.errors import InputError
+
+if TYPE_CHECKING:
+    from pointshape.calibration.rig import StereoRig
+
+__all__ = [
+    "DEFAULT_BLOCK_SIZE", "cloud_from_disparity", "compute_disparity", "depth_from_disparity",
+    "disparity_errors", "fill_disparity_holes", "horopter_disparity", "horopter_mask",
+    "points_from_disparity", "segment_image", "stereobm_reference",
+]
+
+Method = Literal["sgbm", "bm"]
+#: Default matching window per method (pixels); tuned on the Middlebury aloe and
+#: motorcycle pairs (docs/stereo.md).
+DEFAULT_BLOCK_SIZE = {"sgbm": 3, "bm": 9}
+
+
+def _cv2():
+    import cv2
+
+    return cv2
+
+
+def _check_pair(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    left, right = np.asarray(left), np.asarray(right)
+    for name, img in (("left", left), ("right", right)):
+        if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3, 4)):
+            raise InputError(f"Expected the {name} image of shape (h, w) or (h, w, 3), got "
+                             f"shape {img.shape}")
+        if img.size == 0:
+            raise InputError(f"the {name} image is empty")
+    if left.shape != right.shape:
+        raise InputError(f"left and right images differ: left {left.shape}, right {right.shape} "
+                         "(a rectified pair needs equal sizes and channels)")
+    return _to_u8(left), _to_u8(right)
+
+
+def _to_u8(img: np.ndarray) -> np.ndarray:
+    cv2 = _cv2()
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    if img.dtype == np.uint8:
+        return np.ascontiguousarray(img)
+    if img.dtype == np.uint16:
+        return (img >> 8).astype(np.uint8)
+    if np.issubdtype(img.dtype, np.floating):
+        finite = img[np.isfinite(img)]
+        hi = 1.0 if finite.size and finite.max() <= 1.0 else 255.0
+        return np.clip(np.nan_to_num(img) / hi * 255.0, 0, 255).astype(np.uint8)
+    raise InputError(f"Expected uint8, uint16 or float images, got dtype {img.dtype}")
+
+
+def _gray(img: np.ndarray) -> np.ndarray:
+    cv2 = _cv2()
+    return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+
+
+def fill_disparity_holes(disparity: np.ndarray, max_width: int | None = None) -> np.ndarray:
+    """Fill unknown pixels along each row with the smaller of the nearest known disparities
+    to the left and to the right (the background side).
+
+    Unknown pixels after the LR check are mostly half-occlusions, which belong to the
+    farther surface (Hirschmueller 2008, sec. 3.5, scan-line variant). A half-occlusion
+    is at most as wide as the disparity range, so ``max_width`` (use the range) leaves
+    wider holes, such as sky or a blank wall, unknown instead of smearing them.
+    Written by hand: OpenCV has no such filter outside the contrib modules; vectorised
+    with running maxima/minima of column indices.
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+        Pixels, NaN = unknown.
+    max_width : int, optional
+        Widest run of unknown pixels that is filled (default: any).
+
+    Returns
+    -------
+    filled : ndarray of float32, shape (h, w)
+        Pixels still unknown after the row pass (rows with no estimate, as at the top and
+        bottom border of block matching) are then filled the same way along their column.
+    """
+    d = np.asarray(disparity, dtype=np.float32)
+    if d.ndim != 2:
+        raise InputError(f"Expected a disparity map of shape (h, w), got shape {d.shape}")
+    if max_width is not None and max_width < 0:
+        raise InputError(f"max_width must be >= 0, got {max_width}")
+    out = _fill_rows(d, max_width)
+    if np.isnan(out).any():
+        out = _fill_rows(out.T, max_width).T
+    return np.ascontiguousarray(out)
+
+
+def _fill_rows(d: np.ndarray, max_width: int | None) -> np.ndarray:
+    h, w = d.shape
+    known = np.isfinite(d)
+    cols = np.arange(w)[None, :]
+    left_idx = np.maximum.accumulate(np.where(known, cols, -1), axis=1)
+    right_idx = np.minimum.accumulate(np.where(known, cols, w)[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(h)[:, None]
+    left_val = np.where(left_idx >= 0, d[rows, np.clip(left_idx, 0, w - 1)], np.inf)
+    right_val = np.where(right_idx < w, d[rows, np.clip(right_idx, 0, w - 1)], np.inf)
+    fill = np.minimum(left_val, right_val)
+    if max_width is not None:
+        fill[(right_idx - left_idx - 1) > max_width] = np.inf  # width of the unknown run
+    out = np.where(known, d, fill).astype(np.float32)
+    out[~np.isfinite(out)] = np.nan
+    return out
+
+
+def _median(d: np.ndarray, size: int) -> np.ndarray:
+    """Median filter of a disparity map; unknown pixels stay unknown and do not vote
+    as zeros (they are filled from their row first)."""
+    cv2 = _cv2()
+    known = np.isfinite(d)
+    if known.all():
+        src = d
+    else:
+        src = fill_disparity_holes(d)
+        src = np.where(np.isfinite(src), src, 0).astype(np.float32)
+    out = cv2.medianBlur(np.ascontiguousarray(src, dtype=np.float32), size)
+    out[~known] = np.nan
+    return out
+
+
+def compute_disparity(
+    left: np.ndarray,
+    right: np.ndarray,
+    method: Method = "sgbm",
+    num_disparities: int = 64,
+    block_size: int | None = None,
+    *,
+    min_disparity: int = 0,
+    lr_max_diff: int | None = 1,
+    uniqueness_ratio: int = 10,
+    speckle_window: int = 100,
+    speckle_range: int = 2,
+    fill_holes: bool = True,
+    max_hole_px: int | None = None,
+    median_size: int = 5,
+    full_width: bool = True,
+    p1: int | None = None,
+    p2: int | None = None,
+) -> np.ndarray:
+    """Disparity of a rectified pair, in left-image pixels.
+
+    Parameters
+    ----------
+    left, right : ndarray, shape (h, w) or (h, w, 3)
+        Rectified images (BGR if colour); SGBM uses the colour, BM the grey values.
+    method : {"sgbm", "bm"}
+        ``"sgbm"``: OpenCV ``StereoSGBM`` (3-way), the default; ``"bm"``: OpenCV
+        ``StereoBM`` (sum of absolute differences), the paper's method.
+    num_disparities : int
+        Disparity search range, a positive multiple of 16.
+    block_size : int, optional
+        Odd matching window; default :data:`DEFAULT_BLOCK_SIZE` (3 for SGBM, 9 for BM).
+    min_disparity : int
+        Smallest disparity searched.
+    lr_max_diff : int or None
+        Left-right consistency check tolerance in pixels (OpenCV ``disp12MaxDiff``);
+        None switches the check off.
+    uniqueness_ratio : int
+        Percent by which the best cost must beat the second best.
+    speckle_window, speckle_range : int
+        Regions of fewer than ``speckle_window`` pixels whose disparity varies by at most
+        ``speckle_range`` are dropped (0 = off).
+    fill_holes : bool
+        Fill unknown pixels from the background side (:func:`fill_disparity_holes`).
+    max_hole_px : int, optional
+        Widest hole filled, pixels (default ``num_disparities``: the widest a
+        half-occlusion can be).
+    median_size : int
+        Median filter size, 0 (off), 3 or 5.
+    full_width : bool
+        Pad both images on the left by ``min_disparity + num_disparities`` columns, so that
+        OpenCV also matches the leftmost columns (it leaves them empty otherwise).
+    p1, p2 : int, optional
+        SGBM smoothness penalties; default ``8 c b^2`` and ``32 c b^2`` (c channels,
+        b block size), OpenCV's recommendation.
+
+    Returns
+    -------
+    disparity : ndarray of float32, shape (h, w)
+        Pixels (1/16 px resolution), NaN where there is no estimate.
+    """
+    cv2 = _cv2()
+    left, right = _check_pair(left, right)
+    if method not in DEFAULT_BLOCK_SIZE:
+        raise InputError(f"method must be 'sgbm' or 'bm', got {method!r}")
+    if num_disparities <= 0 or num_disparities % 16:
+        raise InputError(f"num_disparities must be a positive multiple of 16, got "
+                         f"{num_disparities}")
+    bs = DEFAULT_BLOCK_SIZE[method] if block_size is None else int(block_size)
+    lo = 5 if method == "bm" else 1
+    if bs % 2 == 0 or not lo <= bs <= 255:
+        raise InputError(f"block_size must be odd and in [{lo}, 255] for {method}, got {bs}")
+    if median_size not in (0, 1, 3, 5):
+        raise InputError(f"median_size must be 0, 1, 3 or 5, got {median_size}")
+    if min(speckle_window, speckle_range, uniqueness_ratio) < 0:
+        raise InputError("speckle_window, speckle_range and uniqueness_ratio must be >= 0")
+    h, w = left.shape[:2]
+    pad = max(min_disparity + num_disparities, 0) if full_width else 0
+    if not full_width and min_disparity + num_disparities >= w:
+        raise InputError(f"num_disparities {num_disparities} (+ min_disparity) leaves no "
+                         f"column of a {w}-pixel-wide image to match; use full_width=True")
+    if pad:
+        left = cv2.copyMakeBorder(left, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        right = cv2.copyMakeBorder(right, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+    lr = -1 if lr_max_diff is None else int(lr_max_diff)
+    if method == "sgbm":
+        c = 1 if left.ndim == 2 else left.shape[2]
+        matcher = cv2.StereoSGBM.create(
+            minDisparity=min_disparity, numDisparities=num_disparities, blockSize=bs,
+            P1=8 * c * bs * bs if p1 is None else int(p1),
+            P2=32 * c * bs * bs if p2 is None else int(p2),
+            disp12MaxDiff=lr, uniquenessRatio=uniqueness_ratio,
+            speckleWindowSize=speckle_window, speckleRange=speckle_range,
+            mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+        raw = matcher.compute(left, right)
+    else:
+        matcher = cv2.StereoBM.create(numDisparities=num_disparities, blockSize=bs)
+        matcher.setMinDisparity(min_disparity)
+        matcher.setUniquenessRatio(uniqueness_ratio)
+        matcher.setSpeckleWindowSize(speckle_window)
+        matcher.setSpeckleRange(speckle_range)
+        matcher.setDisp12MaxDiff(lr)
+        raw = matcher.compute(_gray(left), _gray(right))
+    disp = raw[:, pad:].astype(np.float32) / 16.0
+    disp[raw[:, pad:] < (min_disparity * 16)] = np.nan  # OpenCV marks "no match" below min
+    if fill_holes:
+        disp = fill_disparity_holes(disp, num_disparities if max_hole_px is None
+                                    else int(max_hole_px))
+    if median_size > 1:
+        disp = _median(disp, median_size)
+    return disp
+
+
+def stereobm_reference(left: np.ndarray, right: np.ndarray, num_disparities: int = 64
+                       ) -> np.ndarray:
+    """OpenCV ``StereoBM`` with its defaults (21-px window), the peer to beat.
+
+    Only ``num_disparities`` is set (OpenCV's default range is too small for most
+    pairs); no post-processing. Returns float32 pixels, NaN = no estimate.
+    """
+    cv2 = _cv2()
+    left, right = _check_pair(left, right)
+    raw = cv2.StereoBM.create(numDisparities=num_disparities, blockSize=21).compute(
+        _gray(left), _gray(right))
+    disp = raw.astype(np.float32) / 16.0
+    disp[raw < 0] = np.nan
+    return disp
+
+
+def _check_disparity(disparity: np.ndarray) -> np.ndarray:
+    d = np.asarray(disparity, dtype=np.float32)
+    if d.ndim != 2 or d.size == 0:
+        raise InputError(f"Expected a disparity map of shape (h, w), got shape {d.shape}")
+    return d
+
+
+def _check_Q(Q: np.ndarray) -> np.ndarray:
+    Q = np.asarray(Q, dtype=np.float64)
+    if Q.shape != (4, 4) or not np.all(np.isfinite(Q)):
+        raise InputError(f"Expected a finite Q matrix of shape (4, 4), got shape {Q.shape}")
+    if Q[3, 2] == 0:
+        raise InputError("Q[3, 2] is 0: Q has no baseline (not a stereoRectify Q)")
+    return Q
+
+
+def depth_from_disparity(disparity: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Depth (metres, rectified left frame) of each pixel.
+
+    .. math:: Z = \\frac{Q_{23}}{Q_{32}\\, d + Q_{33}}
+
+    (``f B / d`` when both principal points are equal, as ``StereoRig`` rectifies).
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+        Pixels, NaN = unknown.
+    Q : ndarray, shape (4, 4)
+        ``StereoRig.Q``.
+
+    Returns
+    -------
+    depth : ndarray of float32, shape (h, w)
+        NaN where the disparity is unknown or puts the point at or behind infinity.
+    """
+    d = _check_disparity(disparity)
+    Q = _check_Q(Q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = Q[3, 2] * d.astype(np.float64) + Q[3, 3]
+        z = Q[2, 3] / w
+    z[~(np.isfinite(z) & (z > 0))] = np.nan
+    return z.astype(np.float32)
+
+
+def points_from_disparity(
+    disparity: np.ndarray,
+    Q: np.ndarray,
+    mask: np.ndarray | None = None,
+    min_depth_m: float = 0.0,
+    max_depth_m: float = math.inf,
+) -> tuple[np.ndarray, np.ndarray]:
+    """3-D points of the known pixels (``cv2.reprojectImageTo3D``), rectified left frame.
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+    Q : ndarray, shape (4, 4)
+    mask : ndarray of bool, shape (h, w), optional
+        Pixels to keep (e.g. the horopter mask).
+    min_depth_m, max_depth_m : float
+        Depth range kept.
+
+    Returns
+    -------
+    points : ndarray of float64, shape (n, 3)
+        Metres.
+    pixels : ndarray of int, shape (n, 2)
+        ``(row, column)`` of each point.
+    """
+    cv2 = _cv2()
+    d = _check_disparity(disparity)
+    Q = _check_Q(Q)
+    keep = np.isfinite(d)
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != d.shape:
+            raise InputError(f"mask has shape {mask.shape}, the disparity map {d.shape}")
+        keep &= mask
+    xyz = cv2.reprojectImageTo3D(np.where(keep, d, 0).astype(np.float32), Q.astype(np.float64))
+    z = xyz[..., 2]
+    keep &= np.isfinite(xyz).all(axis=2) & (z > max(min_depth_m, 0.0)) & (z <= max_depth_m)
+    rows, cols = np.nonzero(keep)
+    return xyz[rows, cols].astype(np.float64), np.stack([rows, cols], axis=1)
+
+
+def cloud_from_disparity(
+    disparity: np.ndarray,
+    rig: StereoRig,
+    image: np.ndarray | None = None,
+    mask: np.ndarray | None = None,
+    frame: Literal["world", "camera_left", "rectified"] = "world",
+    min_depth_m: float = 0.0,
+    max_depth_m: float = math.inf,
+):
+    """Disparity to an Open3D tensor point cloud (metres) with colours.
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+        Of the rectified pair of ``rig``.
+    rig : StereoRig
+    image : ndarray, shape (h, w) or (h, w, 3), optional
+        The rectified left image (BGR); gives the ``colors`` attribute (RGB in [0, 1]).
+    mask : ndarray of bool, shape (h, w), optional
+    frame : {"world", "camera_left", "rectified"}
+        Frame of the returned points: through ``rig.camera_left2world``, the left
+        camera frame (``R1^T`` of the rectification), or the rectified left frame.
+    min_depth_m, max_depth_m : float
+
+    Returns
+    -------
+    open3d.t.geometry.PointCloud
+    """
+    from pointshape.cloud import to_cloud
+    from pointshape.frames import transform_points
+
+    pts, pix = points_from_disparity(disparity, rig.Q, mask, min_depth_m, max_depth_m)
+    if frame not in ("world", "camera_left", "rectified"):
+        raise InputError(f"frame must be 'world', 'camera_left' or 'rectified', got {frame!r}")
+    if frame != "rectified":
+        pts = transform_points(rig.rectification.rectified2camera_left, pts)
+    if frame == "world":
+        pts = transform_points(rig.camera_left2world, pts)
+    attrs = {}
+    if image is not None:
+        img = np.asarray(image)
+        if img.shape[:2] != np.shape(disparity):
+            raise InputError(f"image has shape {img.shape[:2]}, the disparity map "
+                             f"{np.shape(disparity)}")
+        img = _to_u8(img)
+        vals = img[pix[:, 0], pix[:, 1]]
+        rgb = np.repeat(vals[:, None], 3, axis=1) if vals.ndim == 1 else vals[:, ::-1]
+        attrs["colors"] = (rgb.astype(np.float32) / 255.0)
+    return to_cloud(pts, **attrs)
+
+
+# --- horopter -------------------------------------------------------------------------------
+
+
+def horopter_disparity(rig: StereoRig, fixation_distance_m: float | None = None) -> float:
+    """Disparity (rectified pair, pixels) of the fixation distance: the horopter's disparity
+    on the midline. Pixels with a larger disparity are nearer than the fixation point."""
+    f = _fixation(rig, fixation_distance_m)
+    return float(rig.disparity_at_depth(f))
+
+
+def _fixation(rig: StereoRig, fixation_distance_m: float | None) -> float:
+    f = rig.fixation_distance if fixation_distance_m is None else float(fixation_distance_m)
+    if not (f > 0 and math.isfinite(f)):
+        raise InputError(
+            f"no finite fixation distance (got {f}): the rig has vergence "
+            f"{rig.vergence_deg} deg and no fixation_distance_m; give fixation_distance_m")
+    return f
+
+
+def horopter_mask(
+    disparity: np.ndarray,
+    rig: StereoRig,
+    fixation_distance_m: float | None = None,
+    surface: Literal["vieth_mueller", "fronto_parallel"] = "vieth_mueller",
+    median_size: int = 5,
+    min_region_px: int = 100,
+) -> np.ndarray:
+    """Pixels in front of the horopter of the verged cameras (paper section V-A, Fig. 9).
+
+    With the fixation point ``F`` on the midline at ``fixation_distance_m`` from the
+    baseline, the Vieth-Mueller circle through ``F`` and both camera centres is the
+    set of points that subtend the vergence angle ``gamma_F`` at the two centres
+    (inscribed-angle theorem); points inside it subtend a larger angle (they have
+    positive, crossed disparity) and are kept:
+
+    .. math::
+        \\gamma(X) = \\angle(X - C_l, X - C_r) > \\gamma_F = 2 \\arctan \\frac{B}{2 Z_F}
+
+    ``surface="fronto_parallel"`` instead keeps the pixels whose rectified disparity
+    exceeds that of the fixation distance (:func:`horopter_disparity`): the plane
+    ``Z = Z_F``, equal to the circle on the midline.
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+        Of the rectified pair of ``rig``, NaN = unknown (never kept).
+    rig : StereoRig
+    fixation_distance_m : float, optional
+        Default ``rig.fixation_distance`` (from the rig config or its vergence).
+    surface : {"vieth_mueller", "fronto_parallel"}
+    median_size : int
+        Median filter of the mask (odd; 0 or 1 = off), against salt-and-pepper noise.
+    min_region_px : int
+        Connected regions of the mask smaller than this are dropped (speckles).
+
+    Returns
+    -------
+    mask : ndarray of bool, shape (h, w)
+    """
+    cv2 = _cv2()
+    d = _check_disparity(disparity)
+    zf = _fixation(rig, fixation_distance_m)
+    if median_size not in (0, 1) and (median_size % 2 == 0 or median_size < 0):
+        raise InputError(f"median_size must be 0, 1 or an odd number >= 3, got {median_size}")
+    if min_region_px < 0:
+        raise InputError(f"min_region_px must be >= 0, got {min_region_px}")
+    known = np.isfinite(d)
+    if surface == "fronto_parallel":
+        mask = known & (np.where(known, d, -np.inf) > horopter_disparity(rig, zf))
+    elif surface == "vieth_mueller":
+        Q = rig.Q
+        xyz = cv2.reprojectImageTo3D(np.where(known, d, 0).astype(np.float32), Q)
+        b = float(1.0 / Q[3, 2])  # signed baseline in the rectified frame: C_r = (b, 0, 0)
+        gamma_f = 2.0 * math.atan(abs(b) / (2.0 * zf))
+        a = xyz.astype(np.float64)
+        c = a - np.array([b, 0.0, 0.0])
+        with np.errstate(invalid="ignore", over="ignore"):
+            cosg = (a * c).sum(axis=2) / (np.linalg.norm(a, axis=2) * np.linalg.norm(c, axis=2))
+        ok = known & np.isfinite(cosg) & (a[..., 2] > 0)
+        mask = ok & (np.where(ok, cosg, 1.0) < math.cos(gamma_f))
+    else:
+        raise InputError(f"surface must be 'vieth_mueller' or 'fronto_parallel', got {surface!r}")
+    m8 = mask.astype(np.uint8) * 255
+    if median_size > 1:
+        m8 = cv2.medianBlur(m8, median_size)
+    if min_region_px > 1:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m8, connectivity=8)
+        small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < min_region_px)
+        small = small[small != 0]
+        if small.size:
+            m8[np.isin(labels, small)] = 0
+    return m8 > 0
+
+
+def segment_image(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The image with every pixel outside ``mask`` set to black (the paper's Fig. 9, right).
+
+    Parameters
+    ----------
+    image : ndarray, shape (h, w) or (h, w, c)
+    mask : ndarray of bool, shape (h, w)
+
+    Returns
+    -------
+    segmented : ndarray, same shape and dtype as ``image``
+    """
+    img = np.asarray(image)
+    mask = np.asarray(mask, dtype=bool)
+    if img.shape[:2] != mask.shape:
+        raise InputError(f"mask has shape {mask.shape}, the image {img.shape[:2]}")
+    out = img.copy()
+    out[~mask] = 0
+    return out
+
+
+def disparity_errors(disparity: np.ndarray, ground_truth: np.ndarray) -> dict[str, float]:
+    """Score a disparity map against ground truth (Middlebury "all" pixels).
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+        Estimate, NaN = no estimate.
+    ground_truth : ndarray, shape (h, w)
+        Pixels, NaN or inf = unknown.
+
+    Returns
+    -------
+    scores : dict
+        ``bad1_all``, ``bad2_all``: fraction of known ground-truth pixels whose estimate
+        is off by more than 1 / 2 px, a pixel without an estimate counting as wrong;
+        ``coverage``: fraction of known ground-truth pixels with an estimate; ``mae``:
+        mean absolute error over pixels with both (px); ``n_known``: number of
+        known ground-truth pixels.
+    """
+    d = _check_disparity(disparity)
+    gt = np.asarray(ground_truth, dtype=np.float32)
+    if gt.shape != d.shape:
+        raise InputError(f"ground truth has shape {gt.shape}, the disparity map {d.shape}")
+    known = np.isfinite(gt)
+    n = int(known.sum())
+    if n == 0:
+        raise InputError("the ground truth has no known pixel")
+    est = np.isfinite(d) & known
+    err = np.abs(d[est] - gt[est])
+    wrong1 = n - int(est.sum()) + int((err > 1.0).sum())
+    wrong2 = n - int(est.sum()) + int((err > 2.0).sum())
+    return {
+        "bad1_all": wrong1 / n,
+        "bad2_all": wrong2 / n,
+        "coverage": float(est.sum()) / n,
+        "mae": float(err.mean()) if err.size else math.nan,
+        "n_known": n,
+    }
