@@ -84,12 +84,12 @@ def check_spread(
     centred = (p - wu @ p) * np.sqrt(wu)[:, None]
     s = np.linalg.svd(centred, compute_uv=False)
     if s[0] < _MIN_SPREAD_M:
-        raise InputError(f"All {n_used} {name} coincide; a rigid transform needs spread-out points")
+        raise InputError(f"all {n_used} {name} coincide; a rigid transform needs spread-out points")
     if s[1] < max(_COLLINEAR_RTOL * s[0], _MIN_SPREAD_M):
         raise InputError(
-            f"The {n_used} {name} are collinear (principal extents {s[0]:.3g}, {s[1]:.3g}, "
-            f"{s[2]:.3g} m): the rotation about their line is undetermined; add points off the "
-            "line"
+            f"the {n_used} {name} are collinear (RMS spread along the principal axes "
+            f"{s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}): the rotation about their line is "
+            "undetermined; add points off the line"
         )
 
 
