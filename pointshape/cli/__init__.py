@@ -14,9 +14,15 @@ import sys
 import traceback
 
 import click
+import typer
 
 from pointshape.cli.app import app
 from pointshape.errors import PointshapeError
+
+# typer >= 0.16 vendors its own copy of click: catch usage errors of both copies.
+_CLICK_ERRORS = (click.ClickException,) + tuple(
+    c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException"
+)
 
 
 def _load_commands() -> None:
@@ -38,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except click.exceptions.Exit as exc:
         return exc.exit_code
-    except click.ClickException as exc:
+    except _CLICK_ERRORS as exc:
         exc.show()
         return exc.exit_code
     except click.exceptions.Abort:
