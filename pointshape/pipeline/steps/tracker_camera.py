@@ -1,0 +1,236 @@
+"""Tracker-camera calibration steps (paper V-B): markers -> Arun -> error against N -> overlay.
+
+The steps share their state through the run context: ``detect_markers`` puts a
+cloud (default ``markers``, frame ``camera_left``) of triangulated marker centres
+with the per-point attributes ``tracker`` (n, 3), ``uv_left`` (n, 2),
+``uv_right`` (n, 2) and ``position`` (row of the session CSV);
+``calibrate_tracker_camera`` adds ``tracker -> camera_left`` to ``ctx.frames``;
+``result["tracker_camera"]`` collects the numbers (and the rig file used).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from pointshape.errors import ConfigError
+from pointshape.pipeline.context import RunContext
+from pointshape.pipeline.registry import StepParams, register_step
+
+_NAME = r"^[A-Za-z0-9_.-]+$"
+
+
+def _section(ctx: RunContext) -> dict[str, Any]:
+    return ctx.result.setdefault("tracker_camera", {})
+
+
+def _rig(ctx: RunContext, rig: str | None):
+    """The rig named by a step, or the one ``detect_markers`` used."""
+    from pointshape.calibration.rig import load_rig
+
+    if rig is not None:
+        path = ctx.resolve(rig)
+    else:
+        used = _section(ctx).get("rig")
+        if used is None:
+            raise ConfigError(f"step {ctx.step}: no rig; set 'rig:' or run detect_markers first")
+        path = Path(used)
+    ctx.add_input(path)
+    return load_rig(path)
+
+
+def _pairs(ctx: RunContext, name: str):
+    from pointshape.calibration.tracker_camera import Pairs
+    from pointshape.cloud import attributes_of, points_of
+
+    pcd = ctx.cloud(name)
+    attrs = attributes_of(pcd)
+    missing = [k for k in ("tracker", "uv_left", "uv_right") if k not in attrs]
+    if missing:
+        raise ConfigError(f"step {ctx.step}: cloud {name!r} lacks attribute(s) "
+                          f"{', '.join(missing)}; make it with detect_markers")
+    return Pairs(attrs["tracker"].astype(np.float64), points_of(pcd),
+                 attrs["uv_left"].astype(np.float64), attrs["uv_right"].astype(np.float64))
+
+
+class DetectMarkersParams(StepParams):
+    """Find the white-tape marker in each stereo pair of a session and triangulate it."""
+
+    op: Literal["detect_markers"] = "detect_markers"
+    session: str | None = Field(None, description="session folder (default: the run's input)")
+    rig: str | None = Field(None, description="rig JSON/YAML (default: the session's rig.json)")
+    output: str = "markers"
+    on_missing: Literal["skip", "raise"] = "skip"
+    select: Literal["unique", "largest"] = "unique"
+    threshold: float | None = Field(None, gt=0, lt=1, description="grey level 0..1; "
+                                    "default halfway between background and peak")
+    min_area: int = Field(6, ge=1, le=1_000_000, description="pixels")
+    max_area: int | None = Field(None, ge=1, le=100_000_000, description="pixels")
+    max_aspect: float = Field(3.0, ge=1, le=100)
+    min_fill: float = Field(0.6, ge=0, le=2)
+    min_contrast: float = Field(0.15, gt=0, le=1)
+    pairs_name: str = Field("pairs", pattern=_NAME, description="stem of the pairs CSV")
+
+
+@register_step(DetectMarkersParams)
+def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
+    from pointshape.calibration.tracker_camera import load_session, observe_session, write_pairs_csv
+    from pointshape.cloud import to_cloud
+
+    folder = ctx.resolve(p.session) if p.session is not None else ctx.require_input()
+    session = load_session(folder, None if p.rig is None else ctx.resolve(p.rig))
+    ctx.add_input(folder)
+    obs = observe_session(session, on_missing=p.on_missing, select=p.select,
+                          threshold=p.threshold, min_area=p.min_area, max_area=p.max_area,
+                          max_aspect=p.max_aspect, min_fill=p.min_fill,
+                          min_contrast=p.min_contrast)
+    pairs = obs.pairs
+    ctx.put_cloud(p.output, to_cloud(pairs.camera, tracker=pairs.tracker, uv_left=pairs.uv_left,
+                                     uv_right=pairs.uv_right,
+                                     position=obs.index.astype(np.int32)), "camera_left")
+    write_pairs_csv(ctx.output(f"{p.pairs_name}.csv"), pairs)
+    ctx.result.setdefault("n_points", len(pairs))
+    sec = _section(ctx)
+    sec.update({
+        "session": str(session.folder),
+        "rig": str(session.rig_path),
+        "n_positions": len(session.left),
+        "n_detected": len(pairs),
+        "skipped": obs.skipped,
+        "triangulation_mean_px": float(obs.triangulation_px.mean()),
+    })
+    if session.tracker2camera_truth is not None:
+        sec["tracker2camera_truth"] = session.tracker2camera_truth.tolist()
+    if session.marker_truth is not None:
+        err = np.linalg.norm(pairs.camera - session.marker_truth[obs.index], axis=1)
+        sec["triangulation_error_m"] = {"mean": float(err.mean()), "max": float(err.max())}
+
+
+class CalibrateTrackerCameraParams(StepParams):
+    """Arun's least-squares tracker2camera from the marker pairs (+ RANSAC)."""
+
+    op: Literal["calibrate_tracker_camera"] = "calibrate_tracker_camera"
+    markers: str = "markers"
+    rig: str | None = Field(None, description="default: the rig detect_markers used")
+    ransac_threshold_mm: float | None = Field(None, gt=0, le=1000)
+    max_trials: int = Field(1000, ge=1, le=1_000_000)
+    name: str = Field("tracker_camera", pattern=_NAME, description="stem of the JSON output")
+
+
+@register_step(CalibrateTrackerCameraParams)
+def calibrate_tracker_camera_step(ctx: RunContext, p: CalibrateTrackerCameraParams) -> None:
+    from pointshape.calibration.tracker_camera import calibrate_tracker_camera, calibration_summary
+    from pointshape.io.outdir import atomic_write_json
+
+    pairs = _pairs(ctx, p.markers)
+    rig = _rig(ctx, p.rig)
+    threshold = None if p.ransac_threshold_mm is None else p.ransac_threshold_mm / 1000.0
+    cal = calibrate_tracker_camera(pairs.tracker, pairs.camera, ransac_threshold_m=threshold,
+                                   max_trials=p.max_trials, random_state=ctx.seed)
+    summary = calibration_summary(cal, pairs, rig, rig.tracker2camera)
+    ctx.frames.add("tracker", "camera_left", cal.tracker2camera)
+    _section(ctx).update(summary)
+    atomic_write_json(ctx.output(f"{p.name}.json"), summary)
+
+
+class ErrorVsNParams(StepParams):
+    """Reprojection error against the number of points used (the paper's Fig. 12)."""
+
+    op: Literal["tracker_camera_error_vs_n"] = "tracker_camera_error_vs_n"
+    markers: str = "markers"
+    rig: str | None = None
+    n_min: int = Field(3, ge=3, le=100_000)
+    n_max: int | None = Field(None, ge=3, le=100_000)
+    repeats: int = Field(20, ge=1, le=10_000)
+    evaluate: Literal["all", "held_out"] = "all"
+    name: str = Field("error_vs_n", pattern=_NAME, description="stem of the CSV/JSON/PNG")
+
+
+@register_step(ErrorVsNParams)
+def tracker_camera_error_vs_n(ctx: RunContext, p: ErrorVsNParams) -> None:
+    from pointshape.calibration.tracker_camera import plot_error_vs_n, reprojection_error_vs_n
+    from pointshape.io.outdir import atomic_write_json, atomic_write_text
+
+    pairs = _pairs(ctx, p.markers)
+    rig = _rig(ctx, p.rig)
+    sec = _section(ctx)
+    keep = np.ones(len(pairs), bool)
+    keep[[int(i) for i in sec.get("outliers", [])]] = False
+    n = int(keep.sum())
+    n_max = n if p.n_max is None else min(p.n_max, n)
+    if p.n_min > n_max:
+        raise ConfigError(f"step {ctx.step}: n_min {p.n_min} > n_max {n_max} (inlier pairs: {n})")
+    curve = reprojection_error_vs_n(
+        pairs.tracker[keep], pairs.camera[keep], pairs.uv_left[keep], pairs.uv_right[keep], rig,
+        n_values=range(p.n_min, n_max + 1), n_repeats=p.repeats, evaluate=p.evaluate,
+        reference=rig.tracker2camera, random_state=ctx.seed,
+    )
+    atomic_write_text(ctx.output(f"{p.name}.csv"), curve.to_csv())
+    atomic_write_json(ctx.output(f"{p.name}.json"), curve.to_json())
+    plot_error_vs_n(curve, ctx.output(f"{p.name}.png"))
+    table = {"n_min": curve.at(int(curve.n[0])), "n_all": curve.at(int(curve.n[-1]))}
+    if 25 in curve.n:
+        table["n_25"] = curve.at(25)
+    sec["error_vs_n"] = table
+
+
+class FingertipOverlayParams(StepParams):
+    """Fingertip points reprojected into a camera image (the paper's Fig. 13)."""
+
+    op: Literal["fingertip_overlay"] = "fingertip_overlay"
+    image: str = Field(description="image of the camera to draw on (path)")
+    camera: Literal["left", "right"] = "left"
+    rig: str | None = None
+    cloud: str | None = Field(None, description="cloud with a 'station' attribute (any frame "
+                              "that ctx.frames links to camera_left)")
+    recording: str | None = Field(None, description="tracker recording (tracker frame)")
+    units: Literal["in", "cm", "m"] | None = Field(None, description="unit of the recording "
+                                                   "(--units overrides it)")
+    thumb_station: int = Field(1, ge=0, le=255)
+    index_station: int = Field(2, ge=0, le=255)
+    radius_px: int = Field(2, ge=1, le=50)
+    name: str = Field("fingertips_overlay", pattern=_NAME, description="PNG stem")
+
+
+@register_step(FingertipOverlayParams)
+def fingertip_overlay_step(ctx: RunContext, p: FingertipOverlayParams) -> None:
+    from pointshape.calibration.tracker_camera import fingertip_overlay, write_png
+    from pointshape.cloud import attributes_of, points_of
+    from pointshape.frames import transform_points
+    from pointshape.io.images import read_image
+
+    if (p.cloud is None) == (p.recording is None):
+        raise ConfigError(f"step {ctx.step}: give exactly one of 'cloud' or 'recording'")
+    if p.cloud is not None:
+        pcd = ctx.cloud(p.cloud)
+        attrs = attributes_of(pcd)
+        if "station" not in attrs:
+            raise ConfigError(f"step {ctx.step}: cloud {p.cloud!r} has no 'station' attribute")
+        station = attrs["station"].reshape(-1)
+        frame = ctx.cloud_frames.get(p.cloud, "world")
+        pts = transform_points(ctx.frames.get(frame, "tracker"), points_of(pcd))
+    else:
+        from pointshape.io.tracker import read_tracker
+
+        path = ctx.resolve(p.recording)
+        units = ctx.units or p.units
+        if units is None:
+            raise ConfigError(f"step {ctx.step}: set 'units' (in, cm or m) of {path} or pass "
+                              "--units")
+        ctx.add_input(path)
+        rec = read_tracker(path, units=units)
+        station, pts = rec.station, rec.position
+    image_path = ctx.resolve(p.image)
+    ctx.add_input(image_path)
+    image = read_image(image_path, "color")
+    rig = _rig(ctx, p.rig)
+    tracker2camera = ctx.frames.get("tracker", "camera_left")
+    drawn, counts = fingertip_overlay(image, pts[station == p.thumb_station],
+                                      pts[station == p.index_station], tracker2camera, rig,
+                                      p.camera, p.radius_px)
+    write_png(ctx.output(f"{p.name}.png"), drawn)
+    _section(ctx)["overlay"] = {"image": str(image_path), "file": f"{p.name}.png",
+                                "thumb_points_drawn": counts[0], "index_points_drawn": counts[1]}
