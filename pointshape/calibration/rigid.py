@@ -38,6 +38,8 @@ def _check_pair(src, dst) -> tuple[np.ndarray, np.ndarray]:
             f"and {dst.shape[0]} dst"
         )
     for name, arr in (("src", src), ("dst", dst)):
+        if np.isfinite(arr).all():
+            continue
         bad = ~np.isfinite(arr).all(axis=1)
         if bad.any():
             raise InputError(
@@ -58,6 +60,30 @@ def _check_weights(weights, n: int) -> np.ndarray:
     return w
 
 
+def _check_scatter(scatter: np.ndarray, n_used: int, name: str) -> None:
+    # RMS spread along the principal axes: square roots of the eigenvalues of the
+    # weighted 3x3 scatter matrix (cheaper than an SVD of the n x 3 points)
+    s = np.sqrt(np.clip(np.linalg.eigvalsh(scatter)[::-1], 0.0, None))
+    if s[0] < _MIN_SPREAD_M:
+        raise InputError(f"all {n_used} {name} coincide; a rigid transform needs spread-out points")
+    if s[1] < max(_COLLINEAR_RTOL * s[0], _MIN_SPREAD_M):
+        raise InputError(
+            f"the {n_used} {name} are collinear (RMS spread along the principal axes "
+            f"{s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}): the rotation about their line is "
+            "undetermined; add points off the line"
+        )
+
+
+def _count_used(w: np.ndarray, name: str) -> int:
+    n_used = int(np.count_nonzero(w > 0))
+    if n_used < 3:
+        raise InputError(
+            f"Expected at least 3 {name} (with positive weight) to fix a rigid transform, "
+            f"got {n_used}"
+        )
+    return n_used
+
+
 def check_spread(
     points: np.ndarray, weights: np.ndarray | None = None, name: str = "points"
 ) -> None:
@@ -71,26 +97,12 @@ def check_spread(
     name : str
         How the points are called in the message.
     """
-    w = np.ones(len(points)) if weights is None else weights
-    used = w > 0
-    n_used = int(used.sum())
-    if n_used < 3:
-        raise InputError(
-            f"Expected at least 3 {name} (with positive weight) to fix a rigid transform, "
-            f"got {n_used}"
-        )
-    p = points[used]
-    wu = w[used] / w[used].sum()
-    centred = (p - wu @ p) * np.sqrt(wu)[:, None]
-    s = np.linalg.svd(centred, compute_uv=False)
-    if s[0] < _MIN_SPREAD_M:
-        raise InputError(f"all {n_used} {name} coincide; a rigid transform needs spread-out points")
-    if s[1] < max(_COLLINEAR_RTOL * s[0], _MIN_SPREAD_M):
-        raise InputError(
-            f"the {n_used} {name} are collinear (RMS spread along the principal axes "
-            f"{s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}): the rotation about their line is "
-            "undetermined; add points off the line"
-        )
+    points = np.asarray(points, dtype=np.float64)
+    w = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=np.float64)
+    n_used = _count_used(w, name)
+    wn = w / w.sum()
+    centred = points - wn @ points
+    _check_scatter(centred.T @ (centred * wn[:, None]), n_used, name)
 
 
 def estimate_rigid_transform(
@@ -134,16 +146,17 @@ def estimate_rigid_transform(
     """
     src, dst = _check_pair(src, dst)
     w = _check_weights(weights, src.shape[0])
-    check_spread(src, w, "src points")
-    check_spread(dst, w, "dst points")
+    n_used = _count_used(w, "points")
     wn = w / w.sum()
     src_c = wn @ src
     dst_c = wn @ dst
-    H = (src - src_c).T @ ((dst - dst_c) * wn[:, None])
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    if d == 0:  # cannot happen for a non-collinear set, kept for safety
-        d = 1.0
+    A = src - src_c
+    B = dst - dst_c
+    Aw = A * wn[:, None]
+    _check_scatter(Aw.T @ A, n_used, "src points")
+    _check_scatter(B.T @ (B * wn[:, None]), n_used, "dst points")
+    U, _, Vt = np.linalg.svd(Aw.T @ B)
+    d = 1.0 if np.linalg.det(Vt.T @ U.T) >= 0 else -1.0
     R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
     A2B = np.eye(4)
     A2B[:3, :3] = R
