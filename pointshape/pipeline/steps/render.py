@@ -1,0 +1,75 @@
+"""The ``render`` step: PNGs of a cloud (and the meshes made so far) from fixed views."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from pointshape.errors import ConfigError, InputError, RenderError
+from pointshape.pipeline.context import RunContext
+from pointshape.pipeline.registry import StepParams, register_step
+
+View = Literal["iso", "front", "top"]
+
+
+class RenderParams(StepParams):
+    """Render a cloud offscreen into ``<name>.png`` (one view) or ``<name>_<view>.png``."""
+
+    op: Literal["render"] = "render"
+    cloud: str = "points"
+    name: str = Field("render", pattern=r"^[A-Za-z0-9_.-]+$", description="file stem")
+    color_by: Literal["station", "label", "height", "none"] = Field(
+        "station", description="station: thumb red, index blue; label: segment (-1 grey); "
+                               "height: z; none: one colour")
+    meshes: bool = Field(False, description="draw the meshes of earlier steps over the points")
+    mesh_style: Literal["transparent", "wireframe"] = "transparent"
+    mesh_opacity: float = Field(0.4, gt=0, le=1)
+    views: list[View] = Field(default_factory=lambda: ["iso"], min_length=1)
+    width: int = Field(1280, ge=64, le=4096)
+    height: int = Field(960, ge=64, le=4096)
+    point_size: float = Field(4.0, ge=0.5, le=32)
+
+    @field_validator("views")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"views repeat: {v}")
+        return v
+
+
+@register_step(RenderParams)
+def render(ctx: RunContext, p: RenderParams) -> None:
+    from pointshape.cloud import attributes_of, points_of
+    from pointshape.render import colors_for, render_scenes
+
+    pcd = ctx.cloud(p.cloud)
+    pts = points_of(pcd)
+    try:
+        colors = colors_for(p.color_by, pts, attributes_of(pcd))
+    except InputError as exc:
+        raise ConfigError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
+    meshes = []
+    if p.meshes:
+        for vertices, triangles, rgb in ctx.meshes.values():
+            m = {"vertices": vertices, "triangles": triangles, "color": rgb}
+            if p.mesh_style == "wireframe":
+                m["style"] = "wireframe"
+            else:
+                m["opacity"] = p.mesh_opacity
+            meshes.append(m)
+    clouds = [{"points": pts, "colors": colors, "point_size": p.point_size}]
+    files = [f"{p.name}.png"] if len(p.views) == 1 else [f"{p.name}_{v}.png" for v in p.views]
+    scenes = [{"path_png": ctx.output(f), "clouds": clouds, "meshes": meshes,
+               "width": p.width, "height": p.height, "view": v}
+              for f, v in zip(files, p.views, strict=True)]
+    try:
+        render_scenes(scenes)
+    except InputError as exc:
+        raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
+    except RenderError as exc:
+        raise RenderError(f"step {ctx.step}: {exc}") from None
+    for f, v in zip(files, p.views, strict=True):
+        ctx.result.setdefault("renders", []).append(
+            {"file": f, "cloud": p.cloud, "view": v, "color_by": p.color_by,
+             "n_points": int(len(pts)), "n_meshes": len(meshes)})

@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+
+from pointshape.errors import InputError
+from pointshape.render import VIEW_NAMES, frame_view, intrinsics_from_fov, look_at, robust_bounds
+
+RNG = np.random.default_rng(0)
+BOTTLE = np.c_[RNG.normal(0, 0.037, (500, 2)), RNG.uniform(0, 0.30, 500)]
+
+
+def test_look_at_maps_eye_to_origin_and_center_ahead():
+    E = look_at([1.0, -1.0, 1.0], [0.0, 0.0, 0.0], [0, 0, 1])
+    assert E.shape == (4, 4)
+    np.testing.assert_allclose(E[:3, :3] @ E[:3, :3].T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(E[:3, :3]), 1.0)
+    np.testing.assert_allclose(E[:3, :3] @ [1, -1, 1] + E[:3, 3], 0, atol=1e-12)
+    c = E[:3, 3]  # the centre (origin) in camera coordinates
+    np.testing.assert_allclose(c, [0, 0, np.sqrt(3)], atol=1e-12)
+    up_cam = E[:3, :3] @ [0, 0, 1]
+    assert up_cam[1] < 0  # world up is image up (camera -y)
+
+
+def test_look_at_bad_input():
+    with pytest.raises(InputError, match="coincide"):
+        look_at([0, 0, 1], [0, 0, 1])
+    with pytest.raises(InputError, match="parallel"):
+        look_at([0, 0, 1], [0, 0, 0], [0, 0, 1])
+    with pytest.raises(InputError, match="3 finite"):
+        look_at([0, 0], [0, 0, 0])
+
+
+def test_intrinsics_from_fov():
+    K = intrinsics_from_fov(640, 480, 90.0)
+    np.testing.assert_allclose(K, [[240, 0, 319.5], [0, 240, 239.5], [0, 0, 1]])
+    with pytest.raises(InputError):
+        intrinsics_from_fov(640, 480, 0.0)
+    with pytest.raises(InputError):
+        intrinsics_from_fov(0, 480)
+
+
+def test_robust_bounds_ignores_far_outliers():
+    pts = np.vstack([BOTTLE, [[5.0, 5.0, 5.0]]])
+    lo, hi = robust_bounds(pts, trim=0.01)
+    assert hi.max() < 0.31
+    lo0, hi0 = robust_bounds(pts, trim=0.0)
+    np.testing.assert_allclose(hi0, [5, 5, 5])
+    with pytest.raises(InputError):
+        robust_bounds(pts, trim=0.6)
+    with pytest.raises(InputError):
+        robust_bounds(np.zeros((0, 3)))
+
+
+@pytest.mark.parametrize("view", VIEW_NAMES)
+def test_frame_view_fits_and_fills(view):
+    cam = frame_view(BOTTLE, view, 1280, 960, fill=0.85, trim=0.0)
+    lo, hi = BOTTLE.min(0), BOTTLE.max(0)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    uv = cam.project(corners)
+    # every corner inside the frame, and the box touches the 85 % fill on one axis
+    rel = np.abs(uv - [cam.K[0, 2], cam.K[1, 2]]) / [640.0, 480.0]
+    assert rel.max() == pytest.approx(0.85, abs=1e-6)
+    assert np.all(rel <= 0.85 + 1e-6)
+    centre = cam.project(((lo + hi) / 2)[None])[0]
+    np.testing.assert_allclose(centre, [639.5, 479.5], atol=1e-6)
+    assert 0 < cam.near < cam.far
+
+
+def test_frame_view_bad_view():
+    with pytest.raises(InputError, match="unknown view 'side'"):
+        frame_view(BOTTLE, "side")
