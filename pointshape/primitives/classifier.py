@@ -1,0 +1,572 @@
+"""Bayes histogram classifier of basic shapes (paper IV-A, eq. 6).
+
+The paper learns one 100 x 100 histogram per class (sphere, cylinder, plane) of two
+normalised covariance eigenvalues from 20,000 random synthetic noisy shapes, normalises each
+into a likelihood :math:`P(e_{mid}, e_{min} | s)` and classifies by Bayes' rule with uniform
+priors:
+
+.. math::
+
+    P(s | e) = \\frac{P(e | s) P(s)}{\\sum_j P(e | s_j) P(s_j)}
+
+:class:`ShapeClassifier` does exactly that, with three documented choices (see
+``docs/classifier.md``):
+
+- **Bins uniform in** :math:`\\sqrt{e}` (``bin_spacing="sqrt"``, the default): the edges are
+  ``linspace(0, 1, 101) ** 2``. Planes have :math:`e_{min} < 0.005` and flat cylinders a
+  little more; linear bins of width 0.01 put both in the same first row.
+  ``bin_spacing="linear"`` gives the paper's plain grid.
+- **Smoothing**: each class's count histogram is blurred with a Gaussian of ``smoothing``
+  bins (1 by default; 0 turns it off; 20,000 shapes leave most of a 100 x 100 grid empty, so
+  an unsmoothed histogram is a poor density estimate), then a Dirichlet pseudo-count
+  ``alpha`` (1e-3 by default) is added to every bin so that no likelihood is exactly zero:
+  :math:`P(b | s) = (n_{b,s} + \\alpha) / (N_s + \\alpha B)`.
+- **Extended features** (``features="extended"``): a second 100 x 100 histogram over
+  ``(cv_radial, cv_axial)`` (see :mod:`pointshape.primitives.features`), combined with the
+  first as a naive-Bayes product :math:`P(e, c | s) = P(e | s) P(c | s)`. A 4-D histogram
+  would be empty almost everywhere at 20,000 shapes.
+
+The trained model is a ``.npz`` file (no pickle) holding the histograms, bin edges, feature
+kind, training seed, number of shapes and protocol; the shipped ones
+(``pointshape/data/shape_classifier_{paper,extended}.npz``) are reproducible from their seed.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from pointshape.errors import DataFormatError, InputError
+from pointshape.primitives.features import (
+    FEATURE_NAMES,
+    FeatureKind,
+    check_kind,
+    eigen_features,
+    segment_features,
+)
+from pointshape.sim.training import PAPER_PROTOCOL, SHAPE_CLASSES, RandomShapes, ShapeProtocol
+
+#: Folder of the shipped models (package data).
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+
+#: Version of the ``.npz`` layout written by :meth:`ShapeClassifier.save`.
+MODEL_FORMAT = 1
+
+#: Range of the coefficient-of-variation features' histogram axis (values above go to the
+#: last bin; the largest seen over 20,000 training shapes is 0.59).
+CV_RANGE = (0.0, 0.7)
+
+#: Feature-index blocks (one histogram each) of each feature kind.
+BLOCKS: dict[str, tuple[tuple[int, ...], ...]] = {
+    "paper": ((0, 1),),
+    "extended": ((0, 1), (2, 3)),
+}
+
+BinSpacing = Literal["sqrt", "linear"]
+
+
+def default_model_path(features: FeatureKind = "paper") -> Path:
+    """Path of the shipped trained model for a feature kind."""
+    check_kind(features)
+    return DATA_DIR / f"shape_classifier_{features}.npz"
+
+
+def _edges(feature: str, bins: int, spacing: str) -> np.ndarray:
+    if feature.startswith("e_"):
+        lin = np.linspace(0.0, 1.0, bins + 1)
+        return lin**2 if spacing == "sqrt" else lin
+    return np.linspace(*CV_RANGE, bins + 1)
+
+
+def _bin_index(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Bin of each value; values outside the edges go to the first / last bin."""
+    return np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
+
+
+def _labels_to_int(y) -> np.ndarray:
+    arr = np.asarray(y)
+    if arr.dtype.kind in "US":
+        unknown = sorted(set(arr.tolist()) - set(SHAPE_CLASSES))
+        if unknown:
+            raise InputError(f"unknown class labels {unknown}: expected {', '.join(SHAPE_CLASSES)}")
+        return np.array([SHAPE_CLASSES.index(v) for v in arr.tolist()], dtype=np.int64)
+    if arr.dtype.kind not in "iu" or arr.ndim != 1 or not np.isin(arr, (0, 1, 2)).all():
+        raise InputError(
+            f"y must be class names or indices 0, 1, 2 ({', '.join(SHAPE_CLASSES)}), one per shape"
+        )
+    return arr.astype(np.int64)
+
+
+class ShapeClassifier:
+    """Bayes classifier of sphere / cylinder / plane from histograms of shape features.
+
+    Parameters
+    ----------
+    features : {"paper", "extended"}
+        Feature set (:func:`~pointshape.primitives.features.eigen_features`).
+    bins : int
+        Bins per histogram axis (the paper: 100).
+    bin_spacing : {"sqrt", "linear"}
+        Edges of the eigenvalue-ratio axes: uniform in sqrt(e) or in e.
+    smoothing : float
+        Standard deviation, in bins, of the Gaussian blur of each count histogram (0: none).
+    alpha : float
+        Dirichlet pseudo-count added to every bin (> 0, so no likelihood is zero).
+    n_shapes : int
+        Random synthetic shapes :meth:`fit` draws when given no data (the paper: 20,000).
+    protocol : ShapeProtocol, optional
+        How they are drawn (:data:`~pointshape.sim.training.PAPER_PROTOCOL` by default).
+    random_state : int
+        Seed of the synthetic training shapes.
+
+    Attributes
+    ----------
+    classes_ : tuple of str
+        ``("sphere", "cylinder", "plane")``: the order of every posterior.
+    blocks_ : tuple of tuple of int
+        Feature indices of each histogram.
+    edges_ : list of list of ndarray
+        Bin edges of each histogram axis.
+    counts_ : list of ndarray, shape (3, bins, bins)
+        Training counts per class and bin.
+    likelihoods_ : list of ndarray, shape (3, bins, bins)
+        Smoothed, normalised :math:`P(\\text{bin} | s)`; each class sums to 1.
+    n_shapes_ : int
+        Shapes the model was trained on.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pointshape.primitives import ShapeClassifier
+    >>> from pointshape.sim.training import sample_sphere
+    >>> pts = sample_sphere(500, 0.05, np.random.default_rng(0))
+    >>> clf = ShapeClassifier.load_default()
+    >>> clf.predict(pts)
+    'sphere'
+    """
+
+    classes_ = SHAPE_CLASSES
+
+    def __init__(
+        self,
+        features: FeatureKind = "paper",
+        *,
+        bins: int = 100,
+        bin_spacing: BinSpacing = "sqrt",
+        smoothing: float = 1.0,
+        alpha: float = 1e-3,
+        n_shapes: int = 20000,
+        protocol: ShapeProtocol | None = None,
+        random_state: int = 0,
+    ) -> None:
+        self.features = features
+        self.bins = bins
+        self.bin_spacing = bin_spacing
+        self.smoothing = smoothing
+        self.alpha = alpha
+        self.n_shapes = n_shapes
+        self.protocol = protocol
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ fitting
+    def _check_params(self) -> None:
+        check_kind(self.features)
+        if isinstance(self.bins, bool) or not isinstance(self.bins, int | np.integer) \
+                or not 2 <= self.bins <= 1000:
+            raise InputError(f"bins must be an integer in [2, 1000], got {self.bins!r}")
+        if self.bin_spacing not in ("sqrt", "linear"):
+            raise InputError(f"bin_spacing must be 'sqrt' or 'linear', got {self.bin_spacing!r}")
+        if not (np.isfinite(self.smoothing) and self.smoothing >= 0):
+            raise InputError(f"smoothing must be >= 0 bins, got {self.smoothing!r}")
+        if not (np.isfinite(self.alpha) and self.alpha > 0):
+            raise InputError(f"alpha must be > 0 (a pseudo-count), got {self.alpha!r}")
+
+    def fit(self, clouds=None, y=None) -> ShapeClassifier:
+        """Learn the histograms.
+
+        Parameters
+        ----------
+        clouds : iterable of array-like, shape (n_points_i, 3), optional
+            Training shapes (a generator is fine). Without it, ``n_shapes`` random synthetic
+            shapes are drawn with ``protocol`` and ``random_state`` (the paper's training).
+        y : array-like, shape (n_shapes,), optional
+            Class of each cloud: names from :attr:`classes_` or indices 0, 1, 2.
+
+        Returns
+        -------
+        self
+        """
+        self._check_params()
+        if clouds is None:
+            if y is not None:
+                raise InputError("y given without clouds")
+            shapes = RandomShapes(self.n_shapes, protocol=self.protocol or PAPER_PROTOCOL,
+                                  random_state=self.random_state)
+            return self.fit_features(*synthetic_features(shapes, self.features))
+        if y is None:
+            raise InputError("fit(clouds, y) needs the class of each cloud")
+        X = np.array([eigen_features(c, self.features) for c in clouds])
+        return self.fit_features(X, y)
+
+    def fit_features(self, X: np.typing.ArrayLike, y: np.typing.ArrayLike) -> ShapeClassifier:
+        """Learn the histograms from precomputed features.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_shapes, n_features)
+            :func:`~pointshape.primitives.features.eigen_features` of each shape.
+        y : array-like, shape (n_shapes,)
+            Class names or indices.
+
+        Returns
+        -------
+        self
+        """
+        from scipy.ndimage import gaussian_filter
+
+        self._check_params()
+        n_feat = len(FEATURE_NAMES[self.features])
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != n_feat:
+            raise InputError(
+                f"Expected X of shape (n_shapes, {n_feat}) for features {self.features!r}, "
+                f"got shape {X.shape}"
+            )
+        y = _labels_to_int(y)
+        if y.shape[0] != X.shape[0]:
+            raise InputError(f"X has {X.shape[0]} rows but y has {y.shape[0]} labels")
+        if not np.isfinite(X).all():
+            raise InputError("X contains NaN or inf (degenerate training shapes?)")
+        missing = [SHAPE_CLASSES[c] for c in range(3) if not (y == c).any()]
+        if missing:
+            raise InputError(f"no training shapes of class {', '.join(missing)}")
+        names = FEATURE_NAMES[self.features]
+        self.blocks_ = BLOCKS[self.features]
+        self.edges_ = [[_edges(names[k], self.bins, self.bin_spacing) for k in blk]
+                       for blk in self.blocks_]
+        self.counts_, self.likelihoods_ = [], []
+        for blk, edges in zip(self.blocks_, self.edges_, strict=True):
+            idx = tuple(_bin_index(X[:, k], e) for k, e in zip(blk, edges, strict=True))
+            shape = tuple(len(e) - 1 for e in edges)
+            counts = np.zeros((3, *shape), dtype=np.int64)
+            np.add.at(counts, (y, *idx), 1)
+            self.counts_.append(counts)
+            self.likelihoods_.append(self._likelihood(counts, gaussian_filter))
+        self.n_shapes_ = int(X.shape[0])
+        return self
+
+    def _likelihood(self, counts: np.ndarray, gaussian_filter) -> np.ndarray:
+        out = np.empty(counts.shape)
+        for c in range(counts.shape[0]):
+            h = counts[c].astype(np.float64)
+            if self.smoothing > 0:
+                h = gaussian_filter(h, self.smoothing, mode="nearest")
+            h = h + self.alpha
+            out[c] = h / h.sum()
+        return out
+
+    # --------------------------------------------------------------- prediction
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "likelihoods_"):
+            raise InputError("ShapeClassifier is not fitted: call fit() or load a model first")
+
+    def predict_proba_features(self, X: np.typing.ArrayLike) -> np.ndarray:
+        """Posterior :math:`P(s | x)` (eq. 6, uniform priors) of precomputed features.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_features,) or (n_shapes, n_features)
+
+        Returns
+        -------
+        posterior : ndarray, shape (3,) or (n_shapes, 3)
+            Over :attr:`classes_`; each row sums to 1.
+        """
+        self._check_fitted()
+        X = np.asarray(X, dtype=np.float64)
+        single = X.ndim == 1
+        X2 = np.atleast_2d(X)
+        n_feat = len(FEATURE_NAMES[self.features])
+        if X2.ndim != 2 or X2.shape[1] != n_feat:
+            raise InputError(f"Expected features of length {n_feat}, got shape {X.shape}")
+        if not np.isfinite(X2).all():
+            raise InputError("features contain NaN or inf")
+        log_like = np.zeros((X2.shape[0], 3))
+        for blk, edges, like in zip(self.blocks_, self.edges_, self.likelihoods_, strict=True):
+            idx = tuple(_bin_index(X2[:, k], e) for k, e in zip(blk, edges, strict=True))
+            log_like += np.log(like[(slice(None), *idx)].T)
+        # Bayes' rule with uniform priors, in log space for stability.
+        log_like -= log_like.max(axis=1, keepdims=True)
+        post = np.exp(log_like)
+        post /= post.sum(axis=1, keepdims=True)
+        return post[0] if single else post
+
+    def predict_proba(self, points) -> np.ndarray:
+        """Posterior over :attr:`classes_` of one point set, or of each of a list.
+
+        Parameters
+        ----------
+        points : array-like, shape (n_points, 3), or a list of such arrays
+
+        Returns
+        -------
+        posterior : ndarray, shape (3,), or (n_clouds, 3) for a list
+
+        Raises
+        ------
+        InputError
+            Too few points, NaN, identical or collinear points (see
+            :func:`~pointshape.primitives.features.eigen_features`).
+        """
+        self._check_fitted()
+        if _is_list_of_clouds(points):
+            X = np.array([eigen_features(p, self.features) for p in points])
+            return self.predict_proba_features(X.reshape(len(points), -1))
+        return self.predict_proba_features(eigen_features(points, self.features))
+
+    def predict(self, points):
+        """Most probable class name of one point set (str), or of each of a list (list)."""
+        post = self.predict_proba(points)
+        if post.ndim == 1:
+            return self.classes_[int(post.argmax())]
+        return [self.classes_[int(i)] for i in post.argmax(axis=1)]
+
+    # ---------------------------------------------------------------- storage
+    def save(self, path: str | Path) -> Path:
+        """Write the model as ``.npz`` (no pickled objects), atomically."""
+        from pointshape.io.outdir import atomic_write_bytes
+
+        self._check_fitted()
+        import io
+
+        arrays: dict[str, np.ndarray] = {
+            "format": np.array(MODEL_FORMAT),
+            "features": np.array(self.features),
+            "classes": np.array(self.classes_),
+            "bins": np.array(self.bins),
+            "bin_spacing": np.array(self.bin_spacing),
+            "smoothing": np.array(float(self.smoothing)),
+            "alpha": np.array(float(self.alpha)),
+            "n_shapes": np.array(self.n_shapes_),
+            "random_state": np.array(self.random_state),
+            "protocol": np.array(json.dumps((self.protocol or PAPER_PROTOCOL).to_dict())),
+            "n_blocks": np.array(len(self.blocks_)),
+        }
+        for b, (blk, edges) in enumerate(zip(self.blocks_, self.edges_, strict=True)):
+            arrays[f"block{b}_features"] = np.array(blk)
+            arrays[f"block{b}_counts"] = self.counts_[b]
+            arrays[f"block{b}_likelihood"] = self.likelihoods_[b]
+            for a, e in enumerate(edges):
+                arrays[f"block{b}_edges{a}"] = e
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        path = Path(path)
+        atomic_write_bytes(path, buf.getvalue())
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> ShapeClassifier:
+        """Read a model written by :meth:`save`.
+
+        Raises
+        ------
+        DataFormatError
+            Missing file, not an ``.npz``, or a key missing or malformed.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise DataFormatError("classifier model not found", path=path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise DataFormatError(f"not a classifier .npz file ({exc})", path=path) from None
+        try:
+            if int(data["format"]) != MODEL_FORMAT:
+                raise DataFormatError(
+                    f"model format {int(data['format'])}, expected {MODEL_FORMAT}", path=path
+                )
+            proto = ShapeProtocol(**{k: tuple(v) for k, v in
+                                     json.loads(str(data["protocol"])).items()})
+            clf = cls(
+                str(data["features"]), bins=int(data["bins"]),
+                bin_spacing=str(data["bin_spacing"]), smoothing=float(data["smoothing"]),
+                alpha=float(data["alpha"]), n_shapes=int(data["n_shapes"]), protocol=proto,
+                random_state=int(data["random_state"]),
+            )
+            clf._check_params()
+            if tuple(str(c) for c in data["classes"]) != SHAPE_CLASSES:
+                raise DataFormatError(f"classes {data['classes'].tolist()}, expected "
+                                      f"{list(SHAPE_CLASSES)}", path=path)
+            n_blocks = int(data["n_blocks"])
+            clf.blocks_ = tuple(tuple(int(i) for i in data[f"block{b}_features"])
+                                for b in range(n_blocks))
+            if clf.blocks_ != BLOCKS[clf.features]:
+                raise DataFormatError(f"histogram blocks {clf.blocks_} do not match features "
+                                      f"{clf.features!r}", path=path)
+            clf.edges_ = [[data[f"block{b}_edges{a}"] for a in range(len(blk))]
+                          for b, blk in enumerate(clf.blocks_)]
+            clf.counts_ = [data[f"block{b}_counts"] for b in range(n_blocks)]
+            clf.likelihoods_ = [data[f"block{b}_likelihood"] for b in range(n_blocks)]
+            for b, edges in enumerate(clf.edges_):
+                want = (3, *(len(e) - 1 for e in edges))
+                if clf.likelihoods_[b].shape != want or clf.counts_[b].shape != want:
+                    raise DataFormatError(f"histogram {b} has shape "
+                                          f"{clf.likelihoods_[b].shape}, expected {want}",
+                                          path=path)
+            clf.n_shapes_ = int(data["n_shapes"])
+        except KeyError as exc:
+            raise DataFormatError(f"classifier model lacks key {exc.args[0]!r}",
+                                  path=path) from None
+        except (InputError, TypeError, ValueError) as exc:
+            raise DataFormatError(f"malformed classifier model: {exc}", path=path) from None
+        return clf
+
+    @classmethod
+    def load_default(cls, features: FeatureKind = "paper") -> ShapeClassifier:
+        """The shipped model trained on 20,000 synthetic shapes (cached after the first call)."""
+        return _load_default_cached(check_kind(features))
+
+    def __repr__(self) -> str:
+        fitted = f", n_shapes_={self.n_shapes_}" if hasattr(self, "n_shapes_") else ""
+        return f"ShapeClassifier(features={self.features!r}{fitted})"
+
+
+@lru_cache(maxsize=4)
+def _load_default_cached(features: str) -> ShapeClassifier:
+    path = default_model_path(features)
+    if not path.is_file():
+        raise DataFormatError(
+            f"the shipped {features!r} model is missing; rebuild it with "
+            f"`pointshape train-classifier --features {features} --out {path}`", path=path
+        )
+    return ShapeClassifier.load(path)
+
+
+def _is_list_of_clouds(points) -> bool:
+    if isinstance(points, np.ndarray):
+        return False
+    if isinstance(points, list | tuple) and points:
+        first = points[0]
+        return isinstance(first, np.ndarray) and first.ndim == 2 or (
+            isinstance(first, list | tuple) and bool(first) and isinstance(first[0], list | tuple)
+        )
+    return False
+
+
+def synthetic_features(
+    shapes: RandomShapes, features: FeatureKind = "paper"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Features and labels of a :class:`~pointshape.sim.training.RandomShapes` set, fast.
+
+    Computed block by block in the shapes' own frames (the features are rotation- and
+    translation-invariant and the noise isotropic, so this equals
+    ``eigen_features(shapes[i].points)`` to rounding).
+
+    Returns
+    -------
+    X : ndarray, shape (n_shapes, n_features)
+    y : ndarray of int, shape (n_shapes,)
+    """
+    check_kind(features)
+    rows = []
+    for batch in shapes.blocks():
+        f, _ = segment_features(batch.local_points, batch.segment_counts(), features)
+        out = np.empty_like(f)
+        out[batch.order] = f
+        rows.append(out)
+    return np.concatenate(rows), shapes.labels.copy()
+
+
+#: Cylinder ``h / (2 r)`` bucket edges for the per-aspect accuracy of :func:`evaluate_classifier`
+#: (1.22 = sqrt(6) / 2 is the cylinder with the covariance of a sphere).
+CYLINDER_BUCKETS = (0.0, 0.25, 0.5, 0.8, 1.0, 1.15, 1.3, 1.5, 2.0, 3.0, np.inf)
+#: Rectangle ``b / a`` bucket edges.
+PLANE_BUCKETS = (0.0, 0.4, 0.6, 0.8, 0.9, 1.0)
+
+
+def _buckets(mask, aspect, truth, pred, edges) -> list[dict]:
+    """Accuracy and predictions per aspect range [low, high) (the last range includes high)."""
+    rows = []
+    last = len(edges) - 2
+    for k, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        upper = aspect <= hi if k == last else aspect < hi
+        m = mask & (aspect >= lo) & upper
+        n = int(m.sum())
+        if n == 0:
+            continue
+        rows.append({
+            "low": float(lo), "high": None if np.isinf(hi) else float(hi), "n": n,
+            "accuracy": float((pred[m] == truth[m]).mean()),
+            "predicted": {SHAPE_CLASSES[c]: int((pred[m] == c).sum()) for c in range(3)},
+        })
+    return rows
+
+
+def evaluate_classifier(
+    clf: ShapeClassifier,
+    trials: int = 3000,
+    *,
+    random_state: int = 1,
+    protocol: ShapeProtocol | None = None,
+) -> dict:
+    """Score a classifier on fresh random shapes: the paper's protocol (1000 per class).
+
+    The shapes are rotated and translated (world frame), so the test also checks the
+    features' invariance.
+
+    Parameters
+    ----------
+    clf : ShapeClassifier
+        A fitted classifier.
+    trials : int
+        Random shapes, classes in turn (3000: 1000 per class).
+    random_state : int
+        Seed of the test shapes; must differ from the training seed.
+    protocol : ShapeProtocol, optional
+        Defaults to the classifier's training protocol.
+
+    Returns
+    -------
+    report : dict
+        ``accuracy``; ``confusion`` (3 x 3 list, rows = truth, columns = prediction, in
+        ``classes`` order); ``per_class`` accuracy; ``cylinder_buckets`` and ``plane_buckets``
+        (accuracy and predictions per ``h / (2 r)`` or ``b / a`` range); ``features``,
+        ``trials``, ``random_state``, ``train_random_state``, ``protocol``.
+    """
+    clf._check_fitted()
+    if random_state == clf.random_state:
+        raise InputError(
+            f"evaluation seed {random_state} equals the training seed: choose another one"
+        )
+    proto = protocol or clf.protocol or PAPER_PROTOCOL
+    shapes = RandomShapes(trials, protocol=proto, random_state=random_state)
+    rows, aspect = [], []
+    for batch in shapes.blocks():
+        world = np.concatenate([batch.world_points(j) for j in range(len(batch))])
+        f, _ = segment_features(world, batch.counts, clf.features)
+        rows.append(f)
+        aspect.append(batch.aspect)
+    X, aspect, truth = np.concatenate(rows), np.concatenate(aspect), shapes.labels
+    pred = clf.predict_proba_features(X).argmax(axis=1)
+    confusion = np.zeros((3, 3), dtype=int)
+    np.add.at(confusion, (truth, pred), 1)
+    return {
+        "features": clf.features,
+        "trials": int(trials),
+        "accuracy": float((pred == truth).mean()),
+        "classes": list(SHAPE_CLASSES),
+        "confusion": confusion.tolist(),
+        "per_class": {SHAPE_CLASSES[c]: float(confusion[c, c] / confusion[c].sum())
+                      for c in range(3) if confusion[c].sum()},
+        "cylinder_buckets": _buckets(truth == 1, aspect, truth, pred, CYLINDER_BUCKETS),
+        "plane_buckets": _buckets(truth == 2, aspect, truth, pred, PLANE_BUCKETS),
+        "random_state": int(random_state),
+        "train_random_state": int(clf.random_state),
+        "n_shapes_train": int(clf.n_shapes_),
+        "protocol": proto.to_dict(),
+    }
