@@ -410,9 +410,7 @@ def _merge_closest(mix: _Mixture) -> tuple[_Mixture, tuple[int, int], float]:
     w2 = (n2 / n12)[:, None, None]
     delta = mix.means[iu] - mix.means[ju]
     merged = (
-        w1 * mix.covs[iu]
-        + w2 * mix.covs[ju]
-        + (w1 * w2) * (delta[:, :, None] * delta[:, None, :])
+        w1 * mix.covs[iu] + w2 * mix.covs[ju] + (w1 * w2) * (delta[:, :, None] * delta[:, None, :])
     )
     _, logdet = np.linalg.slogdet(merged)
     dist = 0.5 * (n12 * logdet) - n1 * mix.half_logdet[iu] - n2 * mix.half_logdet[ju]
@@ -718,8 +716,7 @@ class MDLGaussianMixture:
         X = _check_data(X)
         if X.shape[1] != self.n_features_in_:
             raise InputError(
-                f"Expected X with {self.n_features_in_} features (as in fit), "
-                f"got shape {X.shape}"
+                f"Expected X with {self.n_features_in_} features (as in fit), got shape {X.shape}"
             )
         return X
 

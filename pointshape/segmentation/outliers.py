@@ -210,9 +210,7 @@ def mixture_outliers(
         low_likelihood |= scores < np.quantile(scores, score_quantile)
 
     # Rule 2: no component claims the point.
-    low_membership = (
-        resp.max(axis=1) < min_membership if n else np.zeros(0, dtype=bool)
-    )
+    low_membership = resp.max(axis=1) < min_membership if n else np.zeros(0, dtype=bool)
 
     # Rule 3: light, sparse components.
     density = component_density(gmm, pts)
