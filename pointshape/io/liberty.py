@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import re
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -492,8 +493,10 @@ def _parse_general(data: bytes, layout: _Layout) -> tuple[np.ndarray, np.ndarray
     pos = (starts[:, None] + np.arange(window))[np.arange(window) < tok_end[:, None]]
     cb[pos] = _SP
     try:
-        values = np.loadtxt(io.StringIO(cleaned.decode("ascii")), dtype=np.float64,
-                            comments=None, ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data": the shape says so
+            values = np.loadtxt(io.StringIO(cleaned.decode("ascii")), dtype=np.float64,
+                                comments=None, ndmin=2)
     except ValueError:
         return None
     if values.shape != (n, layout.n_values):
