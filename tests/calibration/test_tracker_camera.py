@@ -527,3 +527,28 @@ def test_done_when_on_the_shipped_session():
                                     n_repeats=20, random_state=0)
     assert curve.at(25)["mean_px"] < MAX_REPROJECTION_PX_AT_25
     assert curve.at(3)["mean_px"] > curve.at(25)["mean_px"]
+
+
+def test_overlay_step_falls_back_to_the_rig_transform(tmp_path, session_dir):
+    from pointshape.cloud import to_cloud
+    from pointshape.pipeline.context import RunContext
+    from pointshape.pipeline.steps.tracker_camera import (
+        FingertipOverlayParams,
+        fingertip_overlay_step,
+    )
+
+    out = tmp_path / "run"
+    out.mkdir()
+    ctx = RunContext(base_dir=tmp_path, out_dir=out)
+    cam = random_workspace_points(10, 4)
+    Tinv = np.linalg.inv(_truth())
+    ctx.put_cloud("points", to_cloud(cam @ Tinv[:3, :3].T + Tinv[:3, 3],
+                                     station=np.full(10, 2, np.int32)), "tracker")
+    cv2.imwrite(str(tmp_path / "left.png"), np.full((480, 640), 30, np.uint8))
+    fingertip_overlay_step(ctx, FingertipOverlayParams(
+        image="left.png", cloud="points", rig=str(session_dir / "rig.json")))
+    overlay = ctx.result["tracker_camera"]["overlay"]
+    assert overlay["tracker2camera"] == "rig" and overlay["index_points_drawn"] == 10
+    img = cv2.imread(str(out / "fingertips_overlay.png"))
+    u, v = project_points(cam[:1], synthetic_rig(vergence_deg=6.0), "left")[0]
+    assert tuple(img[int(round(v)), int(round(u))]) == INDEX_BGR

@@ -178,7 +178,12 @@ def tracker_camera_error_vs_n(ctx: RunContext, p: ErrorVsNParams) -> None:
 
 
 class FingertipOverlayParams(StepParams):
-    """Fingertip points reprojected into a camera image (the paper's Fig. 13)."""
+    """Fingertip points reprojected into a camera image (the paper's Fig. 13).
+
+    Uses the run's ``tracker -> camera_left`` transform (from
+    ``calibrate_tracker_camera``, or chained through the run's frames), else the rig
+    file's ``tracker2camera``.
+    """
 
     op: Literal["fingertip_overlay"] = "fingertip_overlay"
     image: str = Field(description="image of the camera to draw on (path)")
@@ -227,10 +232,17 @@ def fingertip_overlay_step(ctx: RunContext, p: FingertipOverlayParams) -> None:
     ctx.add_input(image_path)
     image = read_image(image_path, "color")
     rig = _rig(ctx, p.rig)
-    tracker2camera = ctx.frames.get("tracker", "camera_left")
+    try:
+        tracker2camera, source = ctx.frames.get("tracker", "camera_left"), "run frames"
+    except ConfigError:
+        if rig.tracker2camera is None:
+            raise ConfigError(f"step {ctx.step}: no tracker2camera: run calibrate_tracker_camera "
+                              "first or use a rig file that has tracker2camera") from None
+        tracker2camera, source = rig.tracker2camera, "rig"
     drawn, counts = fingertip_overlay(image, pts[station == p.thumb_station],
                                       pts[station == p.index_station], tracker2camera, rig,
                                       p.camera, p.radius_px)
     write_png(ctx.output(f"{p.name}.png"), drawn)
     _section(ctx)["overlay"] = {"image": str(image_path), "file": f"{p.name}.png",
+                                "tracker2camera": source,
                                 "thumb_points_drawn": counts[0], "index_points_drawn": counts[1]}
