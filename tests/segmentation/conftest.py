@@ -78,3 +78,9 @@ def cylinder_trace(seed: int = 0, n_surface: int = 1500, noise: float = 0.0005, 
 @pytest.fixture
 def trace():
     return cylinder_trace(0)
+
+
+@pytest.fixture(scope="session")
+def make_trace():
+    """The trace generator itself, for tests that need several seeds."""
+    return cylinder_trace
