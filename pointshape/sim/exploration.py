@@ -208,11 +208,11 @@ def _stroke_revolved(prim: Cylinder | Frustum | Sphere, n: int, rate: float,
     wob = (0.003 / prim.radius) if is_sphere else 0.003
     along_i = np.clip(along_i + _wobble(t, rng, wob), lo, hi)
     along_t = np.clip(along_i + _wobble(t, rng, 1.3 * wob), lo, hi)
-    tracks = []
-    for theta, along in ((theta_i, along_i), (theta_t, along_t)):
-        skin, normal = prim.surface(theta, along)
-        tracks.append(_Track(skin, normal, np.broadcast_to(prim.axis, skin.shape).copy()))
-    return tracks[0], tracks[1]
+    skin_i, normal_i = prim.surface(theta_i, along_i)
+    skin_t, normal_t = prim.surface(theta_t, along_t)
+    # Both fingers point the same way, round the object (horizontal for an upright one).
+    forward = np.cross(prim.axis, normal_i)
+    return _Track(skin_i, normal_i, forward), _Track(skin_t, normal_t, forward.copy())
 
 
 def _stroke_torus(prim: TorusSegment, n: int, rate: float, rng: np.random.Generator,
@@ -244,7 +244,10 @@ def _stroke_torus(prim: TorusSegment, n: int, rate: float, rng: np.random.Genera
     tracks = []
     for a, b in ((alpha, beta_i), (alpha_t, beta_t)):
         skin, normal = prim.surface(a, b)
-        tracks.append(_Track(skin, normal, prim.arc_tangent(a)))
+        # Fingers wrap round the tube: they point along its circumference.
+        u = prim.surface(a, np.zeros_like(a))[1]
+        forward = -np.sin(b)[:, None] * u + np.cos(b)[:, None] * prim.axis
+        tracks.append(_Track(skin, normal, forward))
     return tracks[0], tracks[1]
 
 
@@ -278,7 +281,9 @@ def _stroke_box_pair(box: Box, k: int, n: int, rate: float, rng: np.random.Gener
     t = np.arange(n) / rate
     ut = np.clip(u + _wobble(t, rng, 0.003), -half[0], half[0])
     vt = np.clip(v + _wobble(t, rng, 0.003), -half[1], half[1])
-    forward = np.broadcast_to(box.rotation[:, j], (n, 3)).copy()
+    # Fingers point along the more horizontal of the face's two axes.
+    m = i if abs(box.rotation[2, i]) <= abs(box.rotation[2, j]) else j
+    forward = np.broadcast_to(box.rotation[:, m], (n, 3)).copy()
     s_i, n_i = box.face(k, +1.0, u, v)
     s_t, n_t = box.face(k, -1.0, ut, vt)
     return _Track(s_i, n_i, forward), _Track(s_t, n_t, forward.copy())
@@ -487,7 +492,7 @@ def _push_out(obj: SimObject, points: np.ndarray, clearance: float, tol: float =
     """
     p = points.copy()
     todo = obj.sdf(p) < 0.0
-    for _ in range(12):
+    for _ in range(30):
         if not todo.any():
             break
         q = p[todo]
@@ -607,7 +612,7 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
         pts = skin[f][on]
         inside = obj.sdf(pts) < -1e-6
         if inside.any():
-            moved = _push_out(obj, pts[inside], 0.0, tol=1e-7)
+            moved = _push_out(obj, pts[inside], 0.0, tol=1e-11)
             sub = np.flatnonzero(on)[inside]
             skin[f][sub] = moved
             normal[f][sub] = _sdf_gradient(obj, moved)

@@ -319,9 +319,6 @@ class TorusSegment(Primitive):
         n = np.cos(beta)[:, None] * u + np.sin(beta)[:, None] * self.axis
         return self.center + self.major_radius * u + self.minor_radius * n, n
 
-    def arc_tangent(self, alpha: np.ndarray) -> np.ndarray:
-        return self._dir(np.asarray(alpha, dtype=np.float64) + math.pi / 2.0)
-
     def sdf(self, points: np.typing.ArrayLike) -> np.ndarray:
         p = _as_points(points) - self.center
         side = np.cross(self.axis, self.arc_mid)
