@@ -375,5 +375,5 @@ def side_by_side(left: np.ndarray, right: np.ndarray, lines: int = 16) -> np.nda
     h = out.shape[0]
     for i in range(lines):
         y = int(round((i + 0.5) * h / lines))
-        cv2.line(out, (0, y), (out.shape[1] - 1, y), (0, 255, 0), 1, cv2.LINE_AA)
+        cv2.line(out, (0, y), (out.shape[1] - 1, y), (0, 255, 0), 1)
     return out

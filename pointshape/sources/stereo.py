@@ -88,6 +88,11 @@ def _gray(img: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
 
 
+def _is_gray(img: np.ndarray) -> bool:
+    return bool(np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 1],
+                                                                            img[..., 2]))
+
+
 def fill_disparity_holes(disparity: np.ndarray, max_width: int | None = None) -> np.ndarray:
     """Fill unknown pixels along each row with the smaller of the nearest known disparities
     to the left and to the right (the background side).
@@ -109,21 +114,39 @@ def fill_disparity_holes(disparity: np.ndarray, max_width: int | None = None) ->
     Returns
     -------
     filled : ndarray of float32, shape (h, w)
-        Pixels still unknown after the row pass (rows with no estimate, as at the top and
-        bottom border of block matching) are then filled the same way along their column.
+        Pixels the row pass leaves unknown (rows with no estimate, as at the top and
+        bottom border of block matching, or holes wider than ``max_width`` along the row)
+        are then filled the same way along their column.
     """
     d = np.asarray(disparity, dtype=np.float32)
     if d.ndim != 2:
         raise InputError(f"Expected a disparity map of shape (h, w), got shape {d.shape}")
     if max_width is not None and max_width < 0:
         raise InputError(f"max_width must be >= 0, got {max_width}")
-    out = _fill_rows(d, max_width)
-    if np.isnan(out).any():
-        out = _fill_rows(out.T, max_width).T
-    return np.ascontiguousarray(out)
+    full, ok = _fill(d, max_width)
+    return np.where(ok, full, np.nan).astype(np.float32)
 
 
-def _fill_rows(d: np.ndarray, max_width: int | None) -> np.ndarray:
+def _fill(d: np.ndarray, max_width: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Unlimited fill (rows, then columns for rows with no estimate) and the mask of pixels
+    that are known or lie in a hole no wider than ``max_width``."""
+    full, gap = _fill_rows(d)
+    finite = np.isfinite(full)
+    ok = finite if max_width is None else finite & (gap <= max_width)
+    if not ok.all():
+        # what the rows could not fill (rows with no estimate, as at the top and bottom
+        # border of block matching, or holes too wide along the row): along the columns
+        full_c, gap_c = (a.T for a in _fill_rows(np.where(ok, full, np.nan).T))
+        fin_c = np.isfinite(full_c)
+        ok_c = ~ok & (fin_c if max_width is None else fin_c & (gap_c <= max_width))
+        full = np.where(ok_c | ~finite, full_c, full)
+        ok = ok | ok_c
+    return full, ok
+
+
+def _fill_rows(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fill every unknown pixel from the nearer-background side of its row; also return the
+    width of the unknown run each pixel lies in (0 for known pixels)."""
     h, w = d.shape
     known = np.isfinite(d)
     cols = np.arange(w)[None, :]
@@ -132,27 +155,10 @@ def _fill_rows(d: np.ndarray, max_width: int | None) -> np.ndarray:
     rows = np.arange(h)[:, None]
     left_val = np.where(left_idx >= 0, d[rows, np.clip(left_idx, 0, w - 1)], np.inf)
     right_val = np.where(right_idx < w, d[rows, np.clip(right_idx, 0, w - 1)], np.inf)
-    fill = np.minimum(left_val, right_val)
-    if max_width is not None:
-        fill[(right_idx - left_idx - 1) > max_width] = np.inf  # width of the unknown run
-    out = np.where(known, d, fill).astype(np.float32)
+    out = np.where(known, d, np.minimum(left_val, right_val)).astype(np.float32)
     out[~np.isfinite(out)] = np.nan
-    return out
-
-
-def _median(d: np.ndarray, size: int) -> np.ndarray:
-    """Median filter of a disparity map; unknown pixels stay unknown and do not vote
-    as zeros (they are filled from their row first)."""
-    cv2 = _cv2()
-    known = np.isfinite(d)
-    if known.all():
-        src = d
-    else:
-        src = fill_disparity_holes(d)
-        src = np.where(np.isfinite(src), src, 0).astype(np.float32)
-    out = cv2.medianBlur(np.ascontiguousarray(src, dtype=np.float32), size)
-    out[~known] = np.nan
-    return out
+    gap = np.where(known, 0, right_idx - left_idx - 1)
+    return out, gap
 
 
 def compute_disparity(
@@ -229,8 +235,14 @@ def compute_disparity(
         raise InputError(f"block_size must be odd and in [{lo}, 255] for {method}, got {bs}")
     if median_size not in (0, 1, 3, 5):
         raise InputError(f"median_size must be 0, 1, 3 or 5, got {median_size}")
+    if max_hole_px is not None and max_hole_px < 0:
+        raise InputError(f"max_hole_px must be >= 0, got {max_hole_px}")
     if min(speckle_window, speckle_range, uniqueness_ratio) < 0:
         raise InputError("speckle_window, speckle_range and uniqueness_ratio must be >= 0")
+    if left.ndim == 3 and _is_gray(left) and _is_gray(right):
+        # grey images stored as colour: one channel gives the same costs (SGBM sums them
+        # over channels and scales P1, P2 by the channel count), a third of the work
+        left, right = left[..., 0].copy(), right[..., 0].copy()
     h, w = left.shape[:2]
     pad = max(min_disparity + num_disparities, 0) if full_width else 0
     if not full_width and min_disparity + num_disparities >= w:
@@ -260,12 +272,16 @@ def compute_disparity(
         raw = matcher.compute(_gray(left), _gray(right))
     disp = raw[:, pad:].astype(np.float32) / 16.0
     disp[raw[:, pad:] < (min_disparity * 16)] = np.nan  # OpenCV marks "no match" below min
-    if fill_holes:
-        disp = fill_disparity_holes(disp, num_disparities if max_hole_px is None
-                                    else int(max_hole_px))
+    if not (fill_holes or median_size > 1):
+        return disp
+    max_width = num_disparities if max_hole_px is None else int(max_hole_px)
+    full, ok = _fill(disp, max_width)
+    if not fill_holes:
+        ok = np.isfinite(disp)
     if median_size > 1:
-        disp = _median(disp, median_size)
-    return disp
+        # unknown pixels take part with their filled values (not as zeros), then stay unknown
+        full = cv2.medianBlur(np.nan_to_num(full, nan=0.0).astype(np.float32), median_size)
+    return np.where(ok, full, np.nan).astype(np.float32)
 
 
 def stereobm_reference(left: np.ndarray, right: np.ndarray, num_disparities: int = 64
@@ -403,10 +419,13 @@ def cloud_from_disparity(
     pts, pix = points_from_disparity(disparity, rig.Q, mask, min_depth_m, max_depth_m)
     if frame not in ("world", "camera_left", "rectified"):
         raise InputError(f"frame must be 'world', 'camera_left' or 'rectified', got {frame!r}")
+    to_frame = np.eye(4)
     if frame != "rectified":
-        pts = transform_points(rig.rectification.rectified2camera_left, pts)
+        to_frame = rig.rectification.rectified2camera_left
     if frame == "world":
-        pts = transform_points(rig.camera_left2world, pts)
+        to_frame = rig.camera_left2world @ to_frame
+    if not np.array_equal(to_frame, np.eye(4)):
+        pts = transform_points(to_frame, pts)
     attrs = {}
     if image is not None:
         img = np.asarray(image)
