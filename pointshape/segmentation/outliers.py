@@ -18,15 +18,17 @@ tells them apart by three rules, each documented with its parameter:
    neighbouring surface patches have a largest responsibility of at least
    about one half, so the default (0.3) does not flag them.
 3. **outlier components** -- every point whose most probable component is
-   *light* (weight below ``min_weight``) **and** either *sparse* (areal density
-   ``n_k / trace(Sigma_k)``, points per squared RMS radius -- traces sample
-   2-D surfaces -- below ``density_ratio`` times the typical density, the
-   median over points of their component's density) or *tiny* (fewer than
-   ``min_component_points`` points, by default two per parameter of a
-   component: 20 in 3-D). Approach and retreat paths are long and sparsely
-   sampled (the hand moves fast there), glitches scatter: their components
-   are light and sparse. A lift-off that MDL gives a component of its own is
-   light and tiny. Even the smallest surface patch is dense.
+   *light* (weight below ``min_weight``) **and** either *sparse* or *tiny*.
+   Sparse: its areal density ``n_k / trace(Sigma_k)`` (points per squared RMS
+   radius: traces sample 2-D surfaces) or its volume density
+   ``n_k / sqrt(det Sigma_k)`` is below ``density_ratio`` times the typical
+   one (the median, over points, of their component's density). Tiny: fewer
+   than ``min_component_points`` points, by default two per parameter of a
+   component (20 in 3-D). Straight approach and retreat paths are long and
+   sparsely sampled (the hand moves fast there): sparse in area. Glitches and
+   wandering paths fill a volume: sparse in volume. A lift-off that MDL gives
+   a component of its own is light and tiny. Surface patches are dense in
+   both senses.
 
 Limits (measured on ``tests/segmentation`` traces, see ``docs/segmentation.md``):
 a short out-and-back hop off a curved surface (a tap) is usually absorbed into
@@ -74,14 +76,19 @@ def _fitted_parts(gmm: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(gmm.weights_, dtype=np.float64), means, covs
 
 
-def component_density(gmm: Any, X: Any = None) -> np.ndarray:
-    """Areal density of each component: points per squared RMS radius.
+def component_density(gmm: Any, X: Any = None, kind: str = "areal") -> np.ndarray:
+    """Density of each component: points per squared RMS radius, or per volume.
 
-    .. math:: \\rho_k = \\frac{N w_k}{\\operatorname{tr}\\Sigma_k}
+    .. math::
 
-    with ``N`` the number of points the mixture was fitted to (``len(X)`` if
-    given, else ``len(gmm.labels_)``) and ``Sigma_k`` the unregularised
-    covariance.
+        \\rho^{\\mathrm{areal}}_k = \\frac{N w_k}{\\operatorname{tr}\\Sigma_k},
+        \\qquad
+        \\rho^{\\mathrm{volume}}_k = \\frac{N w_k}{\\sqrt{\\det \\Sigma^{\\mathrm{reg}}_k}}
+
+    with ``N`` the number of points (``len(X)`` if given, else
+    ``len(gmm.labels_)``), ``Sigma_k`` the unregularised covariance and
+    ``Sigma^reg_k`` the regularised one (``covariances_reg_`` when the mixture
+    has it, so that a line or a plane has a finite volume).
 
     Parameters
     ----------
@@ -89,21 +96,29 @@ def component_density(gmm: Any, X: Any = None) -> np.ndarray:
         With ``weights_`` and ``covariances_``.
     X : array-like, shape (n_samples, M), optional
         Only its length is used.
+    kind : {"areal", "volume"}, default "areal"
 
     Returns
     -------
     density : ndarray, shape (K,)
-        In points per unit length squared.
+        Points per unit length squared (areal) or per unit length to the M (volume).
     """
-    weights, _, _ = _fitted_parts(gmm)
+    weights, _, covs_reg = _fitted_parts(gmm)
     if X is not None:
         n = len(X)
     elif hasattr(gmm, "labels_"):
         n = len(gmm.labels_)
     else:
         raise InputError("component_density needs X or a mixture with labels_")
-    spread = np.trace(np.asarray(gmm.covariances_, dtype=np.float64), axis1=1, axis2=2)
-    return n * weights / np.maximum(spread, np.finfo(np.float64).tiny)
+    tiny = np.finfo(np.float64).tiny
+    if kind == "areal":
+        spread = np.trace(np.asarray(gmm.covariances_, dtype=np.float64), axis1=1, axis2=2)
+    elif kind == "volume":
+        sign, logdet = np.linalg.slogdet(covs_reg)
+        spread = np.where(sign > 0, np.exp(0.5 * logdet), 0.0)
+    else:
+        raise InputError(f"Expected kind 'areal' or 'volume', got {kind!r}")
+    return n * weights / np.maximum(spread, tiny)
 
 
 def mixture_outliers(
@@ -139,9 +154,9 @@ def mixture_outliers(
         Rule 3: only components lighter than this can be outlier components.
         ``0`` disables the rule.
     density_ratio : float, default 0.1
-        Rule 3: a light component is an outlier component when its areal
-        density (:func:`component_density`) is below this times the median,
-        over points, of their component's density.
+        Rule 3: a light component is an outlier component when its areal or
+        its volume density (:func:`component_density`) is below this times the
+        median, over points, of their component's density.
     min_component_points : float or None, default None
         Rule 3: a light component with fewer expected points than this
         (``weight * n_samples``) is an outlier component. ``None`` means two
@@ -212,15 +227,16 @@ def mixture_outliers(
     # Rule 2: no component claims the point.
     low_membership = resp.max(axis=1) < min_membership if n else np.zeros(0, dtype=bool)
 
-    # Rule 3: light, sparse components.
-    density = component_density(gmm, pts)
-    typical = float(np.median(density[labels])) if n else 0.0
+    # Rule 3: light components that are sparse (in area or in volume) or tiny.
+    light = weights < min_weight
+    sparse = np.zeros(len(weights), dtype=bool)
+    if n:
+        for kind in ("areal", "volume"):
+            density = component_density(gmm, pts, kind)
+            sparse |= density < density_ratio * float(np.median(density[labels]))
     if min_component_points is None:
         min_component_points = 2 * (1 + m + m * (m + 1) // 2)
-    n_k = weights * n
-    light = weights < min_weight
-    sparse = density < density_ratio * typical
-    tiny = n_k < min_component_points
+    tiny = weights * n < min_component_points
     bad_components = np.flatnonzero(light & (sparse | tiny))
     outlier_component = np.isin(labels, bad_components)
 

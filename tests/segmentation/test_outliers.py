@@ -168,3 +168,47 @@ def test_bad_input(trace):
     bad[3] = np.nan
     with pytest.raises(InputError, match="NaN or inf in 1 rows"):
         mixture_outliers(gmm, bad)
+
+
+def test_component_density_volume_and_bad_kind():
+    class Fake:
+        weights_ = np.array([0.5, 0.5])
+        means_ = np.zeros((2, 3))
+        covariances_ = np.array([np.diag([1.0, 4.0, 9.0]), np.diag([1.0, 1.0, 0.0])])
+        covariances_reg_ = np.array([np.diag([1.0, 4.0, 9.0]), np.diag([1.0, 1.0, 0.01])])
+
+    # density = N w / sqrt(det Sigma_reg)
+    np.testing.assert_allclose(
+        component_density(Fake(), np.zeros((12, 3)), "volume"), [6 / 6.0, 6 / 0.1]
+    )
+    with pytest.raises(InputError, match="kind 'areal' or 'volume'"):
+        component_density(Fake(), np.zeros((12, 3)), "linear")
+
+
+def test_simulated_wine_bottle_recording(datasets):
+    """The simulator's bottle trace: the far approach/retreat paths are found, few false alarms.
+
+    Measured (docs/segmentation.md): 54 of 187 off-surface samples flagged, 5 of 1,613
+    surface samples; the rest (transitions between body, shoulder and neck, the last
+    centimetres of the approach) sit inside surface components.
+    """
+    import json
+
+    from pointshape.io.tracker import read_tracker
+
+    folder = datasets / "wine_bottle"
+    if not (folder / "recording.txt").exists():
+        pytest.skip("datasets/wine_bottle not present")
+    truth = json.loads((folder / "truth.json").read_text())
+    rec = read_tracker(folder / "recording.txt", units=truth["recording"]["units"])
+    is_outlier = np.zeros(len(rec.position), dtype=bool)
+    for iv in truth["outlier_intervals_s"]:
+        is_outlier |= (
+            (rec.station == iv["station"])
+            & (rec.frame >= iv["start_frame"])
+            & (rec.frame <= iv["end_frame"])
+        )
+    gmm = MDLGaussianMixture().fit(rec.position)
+    mask = mixture_outliers(gmm, rec.position)
+    assert (mask & ~is_outlier).sum() / (~is_outlier).sum() <= 0.01
+    assert (mask & is_outlier).sum() / is_outlier.sum() >= 0.2
