@@ -35,6 +35,8 @@ from pointshape.primitives.model import Primitive
 
 Loss = Literal["linear", "soft_l1", "huber", "cauchy"]
 LOSSES = ("linear", "soft_l1", "huber", "cauchy")
+Solver = Literal["scipy", "fast"]
+SOLVERS = ("scipy", "fast")
 
 #: Relative singular-value threshold below which points count as collinear / coplanar.
 _DEGENERATE_RTOL = 1e-7
@@ -43,6 +45,10 @@ N_AXIS_DIRECTIONS = 96
 
 
 # --------------------------------------------------------------------------- helpers
+def _rms(r: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(r * r)))
+
+
 def _canonical(v: np.ndarray) -> np.ndarray:
     """Unit vector with a canonical sign: z > 0, else x > 0, else y > 0."""
     v = np.asarray(v, dtype=np.float64)
@@ -69,9 +75,13 @@ def _frame(e1: np.ndarray, d: np.ndarray) -> np.ndarray:
     return np.column_stack([e1, np.cross(d, e1), d])
 
 
-def _check_loss(loss: str, f_scale: float | None) -> None:
+def _check_loss(loss: str, f_scale: float | None, solver: str = "scipy") -> None:
     if loss not in LOSSES:
         raise InputError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    if solver not in SOLVERS:
+        raise InputError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+    if solver == "fast" and loss != "linear":
+        raise InputError(f"solver='fast' supports only loss='linear', got loss={loss!r}")
     if f_scale is not None and not (np.isfinite(f_scale) and f_scale > 0):
         raise InputError(f"f_scale must be a positive number of metres, got {f_scale!r}")
 
@@ -107,9 +117,13 @@ def _irls_weights(r: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
     return 1.0 / (1.0 + z)  # cauchy
 
 
-def _covariance(jac: np.ndarray, r: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``sigma^2 (J^T W J)^-1`` with the weighted residual variance; inf where undetermined."""
+def _covariance(jac: np.ndarray, r: np.ndarray, w: np.ndarray, skip: bool = False
+                ) -> np.ndarray:
+    """``sigma^2 (J^T W J)^-1`` with the weighted residual variance; inf where undetermined
+    (NaN when ``skip``: trial fits need no standard errors)."""
     n, p = jac.shape
+    if skip:
+        return np.full((p, p), np.nan)
     dof = float(w.sum()) - p
     if dof <= 0:
         return np.full((p, p), np.inf)
@@ -124,18 +138,62 @@ def _covariance(jac: np.ndarray, r: np.ndarray, w: np.ndarray) -> np.ndarray:
     return sigma2 * np.linalg.inv(jtj)
 
 
+def _levenberg_marquardt(
+    residual_jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    theta: np.ndarray,
+    max_iter: int = 10,
+    rtol: float = 1e-5,
+) -> np.ndarray:
+    """A bare Levenberg-Marquardt loop for small, well-started problems.
+
+    Written by hand because scipy's ``least_squares`` costs ~0.2 ms of overhead per call,
+    and the merge step (:mod:`pointshape.primitives.merge`) runs hundreds of trial fits of
+    a few hundred points within the 0.3 s budget of a whole retrieval.
+    """
+    r, jac = residual_jac(theta)
+    cost = float(r @ r)
+    lam = 1e-3
+    for _ in range(max_iter):
+        a = jac.T @ jac
+        g = jac.T @ r
+        while True:
+            try:
+                step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-30), -g)
+            except np.linalg.LinAlgError:
+                return theta
+            r2, jac2 = residual_jac(theta + step)
+            cost2 = float(r2 @ r2)
+            if cost2 <= cost:
+                break
+            lam *= 10.0
+            if lam > 1e8:
+                return theta
+        theta = theta + step
+        improved = cost - cost2
+        r, jac, cost = r2, jac2, cost2
+        lam = max(lam * 0.3, 1e-9)
+        if improved <= rtol * max(cost, 1e-300):
+            break
+    return theta
+
+
 def _solve(
     residual_jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     theta0: np.ndarray,
     loss: str,
     f_scale: float | None,
     max_nfev: int | None = None,
+    solver: str = "scipy",
 ) -> tuple[np.ndarray, float]:
-    """Run ``least_squares`` (trust-region reflective) on a combined residual/Jacobian function.
+    """Minimise the residuals of a combined residual/Jacobian function.
 
+    ``solver="scipy"``: :func:`scipy.optimize.least_squares` (MINPACK LM for the plain
+    loss, trust-region reflective for robust ones); ``"fast"``: :func:`_levenberg_marquardt`.
     Returns the solution and the ``f_scale`` used (estimated from the residuals at
     ``theta0`` as 2 x 1.4826 MAD when not given).
     """
+    if solver == "fast":
+        return _levenberg_marquardt(residual_jac, np.asarray(theta0, dtype=np.float64)), 1.0
     if loss != "linear" and f_scale is None:
         r0 = residual_jac(theta0)[0]
         f_scale = max(2.0 * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-9)
@@ -148,11 +206,17 @@ def _solve(
             cache[key] = residual_jac(theta)
         return cache[key]
 
-    res = least_squares(
-        lambda t: get(t)[0], theta0, jac=lambda t: get(t)[1], loss=loss,
-        f_scale=1.0 if f_scale is None else f_scale, method="trf", x_scale="jac",
-        max_nfev=max_nfev,
-    )
+    if loss == "linear" and len(theta0) <= len(residual_jac(theta0)[0]):
+        # MINPACK Levenberg-Marquardt: far less overhead per call than "trf" on these
+        # small problems (the merge step fits thousands of them).
+        res = least_squares(lambda t: get(t)[0], theta0, jac=lambda t: get(t)[1], method="lm",
+                            x_scale="jac", max_nfev=max_nfev)
+    else:
+        res = least_squares(
+            lambda t: get(t)[0], theta0, jac=lambda t: get(t)[1], loss=loss,
+            f_scale=1.0 if f_scale is None else f_scale, method="trf", x_scale="jac",
+            max_nfev=max_nfev,
+        )
     return res.x, (1.0 if f_scale is None else f_scale)
 
 
@@ -184,7 +248,9 @@ def fit_sphere(
     f_scale: float | None = None,
     center0: np.typing.ArrayLike | None = None,
     radius0: float | None = None,
-) -> Primitive:
+    solver: Solver = "scipy",
+    gate: float | None = None,
+) -> Primitive | None:
     """Fit a sphere by geometric least squares.
 
     Minimises :math:`\\sum_i \\rho((\\lVert x_i - c \\rVert - r)^2)` over the centre
@@ -202,10 +268,17 @@ def fit_sphere(
     center0 : array-like, shape (3,), optional
         Initial centre (with ``radius0``) instead of the algebraic fit.
     radius0 : float, optional
+    solver : {"scipy", "fast"}
+        ``"scipy"``: :func:`scipy.optimize.least_squares`; ``"fast"``: a short hand-written
+        Levenberg-Marquardt loop (plain loss only) for many small trial fits; it leaves the
+        standard errors NaN.
+    gate : float, optional
+        For trial fits: return ``None`` at once when the initial (algebraic) guess has an
+        RMS residual above ``gate`` metres.
 
     Returns
     -------
-    Primitive
+    Primitive or None
         ``type="sphere"``, ``center``, ``radius``, ``rms``, ``std_errors`` with
         ``radius`` and ``center`` (metres).
 
@@ -214,18 +287,21 @@ def fit_sphere(
     InputError
         Fewer than 4 points, NaN, identical, collinear or coplanar points, bad loss.
     """
-    _check_loss(loss, f_scale)
+    _check_loss(loss, f_scale, solver)
     x, _ = _check_spread(points, 4, "sphere", need=3)
     if center0 is not None and radius0 is not None:
         c0, r0 = np.asarray(center0, dtype=np.float64).reshape(3), float(radius0)
     else:
         c0, r0 = _sphere_algebraic(x)
-    theta, f = _solve(lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale)
+    if gate is not None and _rms(np.linalg.norm(x - c0, axis=1) - r0) > gate:
+        return None
+    theta, f = _solve(lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale,
+                      solver=solver)
     r, jac = _sphere_residual_jac(x, theta)
     if theta[3] < 0:  # the residual is symmetric in the radius' sign
         theta[3] = -theta[3]
         r, jac = _sphere_residual_jac(x, theta)
-    cov = _covariance(jac, r, _irls_weights(r, loss, f))
+    cov = _covariance(jac, r, _irls_weights(r, loss, f), skip=solver == "fast")
     return Primitive(
         type="sphere", center=theta[:3].copy(), radius=float(theta[3]),
         rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
@@ -268,15 +344,23 @@ def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndar
     e2 = np.cross(dirs, e1)
     u = e1 @ y.T  # (D, n)
     v = e2 @ y.T
-    a = np.stack([2 * u, 2 * v, np.ones_like(u)], axis=2)  # (D, n, 3)
     b = u * u + v * v
-    ata = np.einsum("dni,dnj->dij", a, a)
-    atb = np.einsum("dni,dn->di", a, b)
+    n = u.shape[1]
+    su, sv = u.sum(1), v.sum(1)
+    ata = np.empty((len(dirs), 3, 3))
+    ata[:, 0, 0] = 4 * (u * u).sum(1)
+    ata[:, 0, 1] = ata[:, 1, 0] = 4 * (u * v).sum(1)
+    ata[:, 1, 1] = 4 * (v * v).sum(1)
+    ata[:, 0, 2] = ata[:, 2, 0] = 2 * su
+    ata[:, 1, 2] = ata[:, 2, 1] = 2 * sv
+    ata[:, 2, 2] = n
+    atb = np.stack([2 * (u * b).sum(1), 2 * (v * b).sum(1), b.sum(1)], axis=1)
     ata += np.eye(3) * (1e-12 * np.trace(ata, axis1=1, axis2=2))[:, None, None]
     sol = np.linalg.solve(ata, atb[..., None])[..., 0]
     cu, cv = sol[:, 0], sol[:, 1]
     radii = np.sqrt(np.maximum(sol[:, 2] + cu * cu + cv * cv, 1e-24))
-    resid = np.hypot(u - cu[:, None], v - cv[:, None]) - radii[:, None]
+    du, dv = u - cu[:, None], v - cv[:, None]
+    resid = np.sqrt(du * du + dv * dv) - radii[:, None]  # (np.hypot is 4x slower)
     rms = np.sqrt(np.mean(resid * resid, axis=1))
     centers = cu[:, None] * e1 + cv[:, None] * e2
     return rms, centers, radii
@@ -317,7 +401,9 @@ def fit_cylinder(
     axis0: np.typing.ArrayLike | None = None,
     n_starts: int = 2,
     n_directions: int = N_AXIS_DIRECTIONS,
-) -> Primitive:
+    solver: Solver = "scipy",
+    gate: float | None = None,
+) -> Primitive | None:
     """Fit a finite cylinder by geometric least squares.
 
     Minimises the squared distances to the cylinder surface over the axis direction
@@ -331,16 +417,21 @@ def fit_cylinder(
     loss, f_scale
         As in :func:`fit_sphere`.
     axis0 : array-like, shape (3,), optional
-        A guess of the axis; it is refined along with the best searched directions.
+        A guess of the axis, scored along with the searched directions.
     n_starts : int
-        How many of the best searched directions are refined by least squares.
+        How many of the best-scored directions are refined by least squares.
     n_directions : int
         Candidate directions (over a hemisphere, plus the three principal axes) scored
         by an algebraic circle fit of the projected points.
+    solver : {"scipy", "fast"}
+        As in :func:`fit_sphere`.
+    gate : float, optional
+        For trial fits: return ``None`` when the best searched direction's circle fit has an
+        RMS above ``3 * gate``, or the refined fit's RMS exceeds ``gate`` metres.
 
     Returns
     -------
-    Primitive
+    Primitive or None
         ``type="cylinder"``, ``center``, ``axis`` (unit), ``radius``, ``height``,
         ``frame``, ``rms``, ``std_errors`` with ``radius``, ``center`` (of the axis line,
         perpendicular to it; metres) and ``axis_deg``.
@@ -350,7 +441,7 @@ def fit_cylinder(
     InputError
         Fewer than 6 points, NaN, identical, collinear or coplanar points, bad loss.
     """
-    _check_loss(loss, f_scale)
+    _check_loss(loss, f_scale, solver)
     if n_starts < 1 or n_directions < 1:
         raise InputError(f"n_starts and n_directions must be >= 1, got {n_starts}, {n_directions}")
     x, _ = _check_spread(points, 6, "cylinder", need=3)
@@ -365,10 +456,9 @@ def fit_cylinder(
         cands.append((a0 / np.linalg.norm(a0))[None])
     dirs = np.vstack(cands)
     rms, centers, radii = _circle_scores(y, dirs)
-    order = np.argsort(rms)
-    starts = list(order[:n_starts])
-    if axis0 is not None and len(dirs) - 1 not in starts:
-        starts.append(len(dirs) - 1)
+    starts = list(np.argsort(rms)[:n_starts])
+    if gate is not None and rms[starts[0]] > 3.0 * gate:  # hopeless even before refining
+        return None
     best = None
     for k in starts:
         d0 = dirs[k]
@@ -378,11 +468,14 @@ def fit_cylinder(
         def fun(t, p0=p0, d0=d0, e1=e1, e2=e2):
             return _cylinder_residual_jac(x, t, p0, d0, e1, e2)
 
-        theta, f = _solve(fun, np.array([0.0, 0.0, 0.0, 0.0, radii[k]]), loss, f_scale)
+        theta, f = _solve(fun, np.array([0.0, 0.0, 0.0, 0.0, radii[k]]), loss, f_scale,
+                          solver=solver)
         r = fun(theta)[0]
         cost = float(np.sum(r * r))
         if best is None or cost < best[0]:
             best = (cost, theta, p0, d0, e1, e2, f)
+    if gate is not None and np.sqrt(best[0] / len(x)) > gate:
+        return None
     _, theta, p0, d0, e1, e2, f = best
     g = d0 + theta[0] * e1 + theta[1] * e2
     d = _canonical(g)
@@ -393,7 +486,7 @@ def fit_cylinder(
     p = p + d * t.mean()
     f1, f2 = _basis(d)
     r, jac = _cylinder_residual_jac(x, np.array([0.0, 0.0, 0.0, 0.0, radius]), p, d, f1, f2)
-    cov = _covariance(jac, r, _irls_weights(r, loss, f))
+    cov = _covariance(jac, r, _irls_weights(r, loss, f), skip=solver == "fast")
     t = (x - p) @ d
     tmin, tmax = float(t.min()), float(t.max())
     center = p + d * 0.5 * (tmin + tmax)
@@ -440,14 +533,20 @@ def fit_plane(
     loss: Loss = "linear",
     f_scale: float | None = None,
     two_sided: bool | Literal["auto"] = False,
-) -> Primitive:
+    solver: Solver = "scipy",
+    gate: float | None = None,
+) -> Primitive | None:
     """Fit a plane (a bounded rectangle) by orthogonal least squares.
 
     The plain fit is PCA (exact total least squares); a robust loss refines it with
     :func:`scipy.optimize.least_squares`. ``two_sided=True`` fits a slab, two parallel
     faces ``|n.(x - c) | = t/2``: both faces of a board traced by two fingers give one
-    plane through the mid-surface and its thickness. ``"auto"`` keeps the slab only when
-    it halves the RMS of the one-face fit.
+    plane through the mid-surface and its thickness (points nearer the mid-surface than
+    the faces, such as a board's rim, are left out of the faces' fit after a first pass,
+    but count for the extent). ``"auto"`` keeps the slab only when
+    it cuts the RMS of the one-face fit to under 0.3 times and both faces cover the same region (their
+    in-plane footprints overlap: a curved strip, whose middle and edges would make two
+    "faces", does not pass).
 
     Parameters
     ----------
@@ -456,13 +555,18 @@ def fit_plane(
     loss, f_scale
         As in :func:`fit_sphere`.
     two_sided : bool or "auto"
+    solver : {"scipy", "fast"}
+        As in :func:`fit_sphere`.
+    gate : float, optional
+        For trial fits: return ``None`` when the (one- or two-faced) fit's RMS exceeds
+        ``gate`` metres.
 
     Returns
     -------
-    Primitive
+    Primitive or None
         ``type="plane"``, ``center`` (centre of the extent rectangle, on the mid-surface),
-        ``normal`` (unit), ``extent`` ``(w, d)`` (ranges along the in-plane principal axes,
-        ``w >= d``), ``thickness``, ``frame`` ``[e1, e2, normal]``, ``rms``, ``std_errors``
+        ``normal`` (unit), ``extent`` ``(w, d)`` (sides of the minimum-area rectangle
+        around the projected points, ``w >= d``), ``thickness``, ``frame`` ``[e1, e2, normal]``, ``rms``, ``std_errors``
         with ``normal_deg``, ``offset`` and ``center`` (metres).
 
     Raises
@@ -470,23 +574,30 @@ def fit_plane(
     InputError
         Fewer than 3 points (4 for a slab), NaN, identical or collinear points, bad loss.
     """
-    _check_loss(loss, f_scale)
+    _check_loss(loss, f_scale, solver)
     if two_sided not in (True, False, "auto"):
         raise InputError(f"two_sided must be true, false or 'auto', got {two_sided!r}")
     if two_sided == "auto":
-        one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False)
-        if one.n_points < 5:
-            return one
-        two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True)
-        return two if two.rms < 0.5 * one.rms else one
+        one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False, solver=solver)
+        x = np.asarray(points, dtype=np.float64)
+        # Two faces only where the one-face fit is poor, each side of it is flat and both
+        # sides cover the same region (checked first: cheaper than the slab fit).
+        if (one.n_points >= 8 and (gate is None or one.rms > gate)
+                and _sides_flat(x, one) and _faces_overlap(x, one)):
+            two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True, solver=solver)
+            if two.rms < 0.3 * one.rms and _faces_overlap(x, two):
+                one = two
+        return None if gate is not None and one.rms > gate else one
     x, _ = _check_spread(points, 4 if two_sided else 3, "plane", need=2)
     c0 = x.mean(axis=0)
     _, _, vt = np.linalg.svd(x - c0, full_matrices=False)
     n0 = vt[2]
     e1, e2 = vt[0], vt[1]
 
+    faces = x  # the points the faces are fitted to
+
     def fun(t):
-        return _plane_residual_jac(x, t, c0, n0, e1, e2, bool(two_sided))
+        return _plane_residual_jac(faces, t, c0, n0, e1, e2, bool(two_sided))
 
     if two_sided:
         theta0 = np.array([0.0, 0.0, 0.0, float(np.mean(np.abs((x - c0) @ n0)))])
@@ -495,7 +606,14 @@ def fit_plane(
     if loss == "linear" and not two_sided:
         theta, f = theta0, 1.0  # PCA is the exact least-squares plane
     else:
-        theta, f = _solve(fun, theta0, loss, f_scale)
+        theta, f = _solve(fun, theta0, loss, f_scale, solver=solver)
+        if two_sided:
+            # Points nearer the mid-surface than the faces (a board's rim) are left out of
+            # the faces' fit; they still count for the extent.
+            keep = fun(theta)[0] > -0.5 * abs(theta[3])
+            if 4 <= keep.sum() < len(x):
+                faces = x[keep]
+                theta, f = _solve(fun, theta, loss, f_scale, solver=solver)
     g = n0 + theta[0] * e1 + theta[1] * e2
     n = g / np.linalg.norm(g)
     offset_point = c0 + n * theta[2]
@@ -505,11 +623,17 @@ def fit_plane(
     f1 /= np.linalg.norm(f1)
     f2 = np.cross(n, f1)
     theta_hat = np.array([0.0, 0.0, 0.0, half]) if two_sided else np.zeros(3)
-    r, jac = _plane_residual_jac(x, theta_hat, offset_point, n, f1, f2, bool(two_sided))
-    cov = _covariance(jac, r, _irls_weights(r, loss, f))
-    # Extent: ranges along the principal in-plane axes.
+    r, jac = _plane_residual_jac(faces, theta_hat, offset_point, n, f1, f2, bool(two_sided))
+    cov = _covariance(jac, r, _irls_weights(r, loss, f), skip=solver == "fast")
+    # Extent: the minimum-area rectangle around the points projected on the plane (its
+    # sides follow a traced board's edges, where principal axes of an uneven trace need not).
     y = x - offset_point
     u, v = y @ f1, y @ f2
+    angle = _min_area_angle(np.column_stack([u, v]))
+    if angle:
+        c, sn = np.cos(angle), np.sin(angle)
+        f1, f2 = c * f1 + sn * f2, -sn * f1 + c * f2
+        u, v = y @ f1, y @ f2
     w_rng, d_rng = float(np.ptp(u)), float(np.ptp(v))
     if d_rng > w_rng:  # first in-plane axis along the larger extent (frame stays right-handed)
         f1, f2, u, v, w_rng, d_rng = f2, -f1, v, -u, d_rng, w_rng
@@ -518,6 +642,8 @@ def fit_plane(
     if nc @ n < 0:  # keep the frame right-handed after flipping the normal
         f2 = -f2
     frame = np.column_stack([f1, f2, nc])
+    if gate is not None and _rms(r) > gate:
+        return None
     return Primitive(
         type="plane", center=center, normal=nc, extent=(w_rng, d_rng), thickness=2.0 * half,
         frame=frame, rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
@@ -527,6 +653,59 @@ def fit_plane(
             "center": float(np.sqrt(cov[2, 2])),
         },
     )
+
+
+def _min_area_angle(uv: np.ndarray) -> float:
+    """Rotation (radians) of the in-plane axes that gives the minimum-area bounding
+    rectangle of 2-D points (rotating calipers over the convex hull's edge directions)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = uv[ConvexHull(uv).vertices]
+    except (QhullError, ValueError):
+        return 0.0
+    edges = np.diff(np.vstack([hull, hull[:1]]), axis=0)
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    a = hull[:, 0] * c + hull[:, 1] * s  # (n_angles, n_hull)
+    b = -hull[:, 0] * s + hull[:, 1] * c
+    area = np.ptp(a, axis=1) * np.ptp(b, axis=1)
+    return float(angles[int(np.argmin(area))])
+
+
+def _sides_flat(x: np.ndarray, plane: Primitive, ratio: float = 0.3) -> bool:
+    """Whether the points on each side of ``plane`` lie on planes parallel to it, each with
+    less than ``ratio`` times the plane's RMS residual (two faces of a slab)."""
+    side = ((x - plane.center) @ plane.normal) >= 0
+    for part in (x[side], x[~side]):
+        if len(part) < 4:
+            return False
+        s, vt = np.linalg.svd(part - part.mean(axis=0), full_matrices=False)[1:]
+        if s[2] / np.sqrt(len(part)) >= ratio * plane.rms or abs(vt[2] @ plane.normal) < 0.95:
+            return False
+    return True
+
+
+def _faces_overlap(x: np.ndarray, slab: Primitive, min_iou: float = 0.25,
+                   n_cells: int = 10) -> bool:
+    """Whether the two faces of a slab fit (or the two sides of a plane) cover the same
+    in-plane region.
+
+    The points of each face (sign of ``n.(x - c)``) are binned on an in-plane grid of
+    ``n_cells`` cells along the larger extent; the faces overlap when the intersection
+    over union of their occupied cells is at least ``min_iou``.
+    """
+    y = x - slab.center
+    side = (y @ slab.normal) >= 0
+    if side.sum() < 3 or (~side).sum() < 3:
+        return False
+    cell = max(slab.extent[0], 1e-12) / n_cells
+    iu = np.floor((y @ slab.frame[:, 0]) / cell).astype(np.int64)
+    iv = np.floor((y @ slab.frame[:, 1]) / cell).astype(np.int64)
+    key = (iu + 4 * n_cells) * (16 * n_cells) + (iv + 4 * n_cells)
+    a, b = np.unique(key[side]), np.unique(key[~side])
+    union = len(np.union1d(a, b))
+    return union > 0 and len(np.intersect1d(a, b, assume_unique=True)) / union >= min_iou
 
 
 _FITTERS: dict[str, Callable[..., Primitive]] = {

@@ -102,26 +102,46 @@ class Primitive:
             raise InputError(
                 f"Primitive type must be one of {', '.join(SHAPES)}, got {self.type!r}")
 
-    def residuals(self, points: np.typing.ArrayLike) -> np.ndarray:
-        """Signed distances of ``points``, shape (n_points, 3), to the (unbounded) surface.
+    def residuals(self, points: np.typing.ArrayLike, bounded: bool = True) -> np.ndarray:
+        """Distances of ``points``, shape (n_points, 3), to the primitive's surface.
 
-        Sphere and cylinder: positive outside. Plane: along the normal; for a two-faced
-        plane (``thickness > 0``) the distance to the nearer face, positive outside the slab.
+        Parameters
+        ----------
+        points : array-like, shape (n_points, 3)
+        bounded : bool
+            ``True``: distance to the bounded surface: a cylinder is an open tube of its
+            ``height``, a plane the rectangle of its ``extent``, or, when it has two faces
+            (``thickness > 0``), the surface of the box ``extent x thickness`` (so the points
+            on a traced board's rim lie on it too). ``False``: the unbounded surface.
 
         Returns
         -------
         residuals : ndarray, shape (n_points,)
+            Signed: positive outside the sphere, cylinder or box; for a one-faced plane, the
+            sign of the side along ``normal``.
         """
         x = np.asarray(points, dtype=np.float64).reshape(-1, 3) - self.center
         if self.type == "sphere":
             return np.linalg.norm(x, axis=1) - self.radius
         if self.type == "cylinder":
             t = x @ self.axis
-            return np.linalg.norm(x - t[:, None] * self.axis, axis=1) - self.radius
+            radial = np.linalg.norm(x - t[:, None] * self.axis, axis=1) - self.radius
+            if not bounded or self.height is None:
+                return radial
+            beyond = np.maximum(np.abs(t) - 0.5 * self.height, 0.0)
+            return np.where(beyond > 0, np.sqrt(radial * radial + beyond * beyond), radial)
         d = x @ self.normal
-        if self.thickness:
-            return np.abs(d) - 0.5 * self.thickness
-        return d
+        half_t = 0.5 * float(self.thickness or 0.0)
+        if not bounded or self.extent is None:
+            return np.abs(d) - half_t if half_t else d
+        local = np.abs(x @ self.frame)  # (u, v, w): frame columns are e1, e2, normal
+        q = local - np.array([0.5 * self.extent[0], 0.5 * self.extent[1], half_t])
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+        inside = np.minimum(q.max(axis=1), 0.0)
+        sdf = outside + inside
+        if half_t:
+            return sdf
+        return np.where(d < 0, -sdf, sdf)
 
     def to_json(self) -> dict[str, Any]:
         """The ``result.json`` entry (DESIGN.md): lists and floats only, metres and radians."""

@@ -1,0 +1,594 @@
+"""Whole primitives from over-segmented mixtures: merge neighbouring components, then refine.
+
+Bouman's MDL splits a traced surface into patches (a cylinder into several
+Gaussians, a sphere into up to about nine). :class:`PrimitiveMerger` turns the
+patches back into whole spheres, cylinders and planes. "Fits at the noise
+level" below means: the robust scale ``1.4826 median |r|`` of the distances
+``r`` to the (bounded) surface is at most ``tau = tol * noise_``; robust, because
+the mixture's outlier rules leave some lift-off and approach points inside the
+surface components.
+
+1. **Noise level.** Every component gets a local quadric height field, a sphere
+   and a plane; ``noise_`` is the median over components of the best robust
+   scale (or the ``noise`` given), floored at ``noise_floor``.
+2. **Adjacency.** Two components are neighbours when at least ``min_shared``
+   edges of the k-nearest-neighbour graph of the points join them.
+3. **Greedy agglomeration.** Neighbouring pairs are tried best first (by how well
+   either part's models already explain the union). A merge is accepted when one
+   shape, fitted to the union, fits the union *and each part* at the noise level;
+   the union's shape is chosen by BIC, ``n log(mean r^2) + p log n``. Rejections are
+   remembered until one side changes; the loop ends when no pair is accepted.
+4. **Primitives.** A group becomes a primitive when its best shape (by BIC) fits at
+   the noise level, it holds at least ``min_points`` points and ``min_fraction`` of
+   the inliers, and, for spheres and cylinders, its points go round enough of the
+   surface (``min_sphere_coverage``, ``min_cylinder_coverage``): a patch of a
+   surface no primitive explains (a bottle's conical shoulder) is fitted well by a
+   small sphere, cylinder or plane, but covers little of it.
+5. **Refinement.** Every inlier is assigned to the primitive whose bounded surface
+   is nearest, if within ``point_tol * noise_``; the extent of each primitive is
+   trimmed at gaps (so an approach path crossing the surface far away does not
+   stretch it); each primitive is refitted by robust geometric least squares on its
+   own points; this is repeated ``n_refine`` times. Primitives left with too few
+   points are dropped.
+
+The paper's result comes out this way: the wine bottle's body and neck are two
+cylinders; the shoulder's points are absorbed by them near the joins or left
+unexplained (label -1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pointshape.cloud import check_points
+from pointshape.errors import InputError
+from pointshape.primitives.fitting import fit_cylinder, fit_plane, fit_sphere
+from pointshape.primitives.model import SHAPES, Primitive
+
+#: Free parameters of each shape in the BIC (a two-faced plane has one more).
+_N_PARAMS = {"sphere": 4, "cylinder": 5, "plane": 3}
+#: Gaussian consistency factor of the median absolute deviation.
+_MAD = 1.4826
+
+
+def robust_scale(r: np.ndarray) -> float:
+    """``1.4826 median |r|``: the standard deviation of zero-mean Gaussian residuals,
+    insensitive to a minority of outliers."""
+    r = np.asarray(r, dtype=np.float64)
+    return float(_MAD * np.median(np.abs(r))) if r.size else float("inf")
+
+
+@dataclass
+class _Fit:
+    prim: Primitive
+    scale: float  # robust scale of the bounded residuals of the points fitted
+    bic: float
+
+
+@dataclass
+class _Group:
+    index: np.ndarray  # point indices
+    components: list[int]
+    fits: dict[str, _Fit] = field(default_factory=dict)
+
+    @property
+    def best(self) -> _Fit | None:
+        return min(self.fits.values(), key=lambda f: f.bic) if self.fits else None
+
+
+class PrimitiveMerger:
+    """Merge GMM components into whole primitives and refine them by least squares.
+
+    Parameters
+    ----------
+    shapes : tuple of str
+        Shapes to consider, from ``("sphere", "cylinder", "plane")``.
+    noise : float or None
+        Noise level (standard deviation of the point-to-surface distances, metres);
+        ``None`` estimates it from the components (see the module docstring).
+    noise_floor : float
+        Lowest noise level used, metres (keeps thresholds sane on noise-free data).
+    tol : float
+        A shape fits points at the noise level when the robust scale of their distances
+        is at most ``tol * noise``.
+    point_tol : float
+        A point belongs to a primitive when its distance is at most ``point_tol * noise``.
+    min_points : int
+        Fewest points of a primitive.
+    min_fraction : float
+        Fewest points of a primitive as a fraction of the inliers.
+    min_sphere_coverage : float
+        Fraction of a sphere's directions (72 equal-area cells) its points must reach.
+    min_cylinder_coverage : float
+        Fraction of the turn around a cylinder's axis (36 sectors) its points must reach.
+    n_neighbors : int
+        k of the k-nearest-neighbour graph that decides which components touch.
+    min_shared : int
+        Fewest graph edges between two components for them to be neighbours.
+    max_fit_points : int
+        Unions larger than this are subsampled (seeded) for the trial fits.
+    n_directions : int
+        Candidate axis directions searched by each trial cylinder fit.
+    n_refine : int
+        Rounds of point reassignment and robust refitting.
+    loss : str
+        Robust loss of the final refits (see :func:`~pointshape.primitives.fitting.fit_sphere`).
+    random_state : int
+        Seed of the subsampling.
+
+    Attributes
+    ----------
+    primitives_ : list of Primitive
+        The whole primitives, refined, largest first, with ``components`` set.
+    labels_ : ndarray of int, shape (n_points,)
+        Primitive index of each point, -1 for outliers and unexplained points.
+    noise_ : float
+        Noise level used, metres.
+    merges_ : list of dict
+        Accepted merges in order: components of each side, shape, robust scale.
+    groups_ : list of list of int
+        Components of each group when the agglomeration stopped.
+    rejected_ : list of dict
+        Groups that did not make a primitive, with the reason.
+    n_evaluations_ : int
+        Union fits tried.
+    """
+
+    def __init__(
+        self,
+        shapes: tuple[str, ...] = SHAPES,
+        noise: float | None = None,
+        noise_floor: float = 2e-4,
+        tol: float = 3.0,
+        point_tol: float = 4.0,
+        min_points: int = 20,
+        min_fraction: float = 0.03,
+        min_sphere_coverage: float = 0.2,
+        min_cylinder_coverage: float = 0.3,
+        n_neighbors: int = 8,
+        min_shared: int = 3,
+        max_fit_points: int = 300,
+        n_directions: int = 48,
+        n_refine: int = 2,
+        loss: str = "soft_l1",
+        random_state: int = 0,
+    ) -> None:
+        self.shapes = shapes
+        self.noise = noise
+        self.noise_floor = noise_floor
+        self.tol = tol
+        self.point_tol = point_tol
+        self.min_points = min_points
+        self.min_fraction = min_fraction
+        self.min_sphere_coverage = min_sphere_coverage
+        self.min_cylinder_coverage = min_cylinder_coverage
+        self.n_neighbors = n_neighbors
+        self.min_shared = min_shared
+        self.max_fit_points = max_fit_points
+        self.n_directions = n_directions
+        self.n_refine = n_refine
+        self.loss = loss
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ checks
+    def _validate(self) -> None:
+        shapes = tuple(self.shapes)
+        bad = [s for s in shapes if s not in SHAPES]
+        if bad or not shapes:
+            raise InputError(f"shapes must be a non-empty subset of {SHAPES}, got {self.shapes!r}")
+        if self.noise is not None and not (np.isfinite(self.noise) and self.noise > 0):
+            raise InputError(
+                f"noise must be a positive number of metres or None, got {self.noise!r}")
+        for name in ("noise_floor", "tol", "point_tol"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be positive, got {v!r}")
+        for name in ("min_fraction", "min_sphere_coverage", "min_cylinder_coverage"):
+            v = getattr(self, name)
+            if not (0 <= v < 1):
+                raise InputError(f"{name} must be in [0, 1), got {v!r}")
+        for name, lo in (("min_points", 6), ("n_neighbors", 1), ("min_shared", 1),
+                         ("max_fit_points", 20), ("n_directions", 1), ("n_refine", 0)):
+            v = getattr(self, name)
+            if int(v) != v or v < lo:
+                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
+
+    # ------------------------------------------------------------------ fitting
+    def _subsample(self, index: np.ndarray) -> np.ndarray:
+        if len(index) <= self.max_fit_points:
+            return index
+        return np.sort(self._rng.choice(index, self.max_fit_points, replace=False))
+
+    def _fit(self, X: np.ndarray, index: np.ndarray, axis_hints: list[np.ndarray],
+             shapes: tuple[str, ...] | None = None, gate: float | None = None,
+             lazy: bool = False) -> dict[str, _Fit]:
+        """Trial fits of ``shapes`` to ``X[index]`` (subsampled); a shape whose fit is above
+        ``gate`` metres RMS (judged early where possible) is left out; ``lazy`` skips the
+        cylinder when a plane or a sphere already fits at the noise level."""
+        sub = X[self._subsample(index)]
+        n = len(sub)
+        floor2 = self.noise_floor_ ** 2
+        fits: dict[str, _Fit] = {}
+        order = [sh for sh in ("plane", "sphere", "cylinder") if sh in (shapes or self.shapes)]
+        for shape in order:
+            if shape == "cylinder" and lazy and any(
+                    f.scale <= 1.2 * self.noise_ for f in fits.values()):
+                continue  # a plane or sphere fits at the noise: a cylinder cannot do better
+            try:
+                if shape == "sphere":
+                    prim = fit_sphere(sub, solver="fast", gate=gate)
+                elif shape == "cylinder":
+                    prim = fit_cylinder(sub, axis0=axis_hints[0] if axis_hints else None,
+                                        n_starts=1, n_directions=self.n_directions,
+                                        solver="fast", gate=gate)
+                else:
+                    prim = fit_plane(sub, two_sided="auto", solver="fast", gate=gate)
+            except InputError:
+                continue
+            if prim is None:
+                continue
+            r = prim.residuals(sub)
+            p = _N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
+            bic = n * np.log(max(float(np.mean(r * r)), floor2)) + p * np.log(n)
+            fits[shape] = _Fit(prim, robust_scale(r), float(bic))
+        return fits
+
+    @staticmethod
+    def _axis_hints(*groups: _Group) -> list[np.ndarray]:
+        hints = []
+        for g in sorted(groups, key=lambda g: -len(g.index)):
+            f = g.fits.get("cylinder")
+            if f is not None:
+                hints.append(f.prim.axis)
+        return hints
+
+    # ------------------------------------------------------------------ main
+    def fit(self, X: np.typing.ArrayLike, component_labels: np.typing.ArrayLike) -> PrimitiveMerger:
+        """Merge the components of ``X`` into primitives.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_points, 3)
+        component_labels : array-like of int, shape (n_points,)
+            GMM component of each point; -1 marks outliers (ignored).
+
+        Returns
+        -------
+        self
+        """
+        self._validate()
+        X = check_points(X, min_points=1)
+        labels = np.asarray(component_labels)
+        if labels.shape != (len(X),):
+            raise InputError(
+                f"Expected component_labels of shape ({len(X)},), got shape {labels.shape}")
+        labels = labels.astype(np.int64)
+        self._rng = np.random.default_rng(self.random_state)
+        self.noise_floor_ = float(self.noise_floor)
+        shapes = tuple(self.shapes)
+        inlier = labels >= 0
+        n_inliers = int(inlier.sum())
+        groups: dict[int, _Group] = {}
+        for c in (int(c) for c in np.unique(labels[inlier])):
+            idx = np.flatnonzero(labels == c)
+            g = _Group(idx, [c])
+            if len(idx) >= 6:
+                # Cylinders are left to the unions and the final groups: on one patch a
+                # sphere or a plane fits about as well, for far less work.
+                g.fits = self._fit(X, idx, [], shapes=tuple(
+                    sh for sh in shapes if sh != "cylinder") or ("cylinder",))
+            groups[c] = g
+
+        # 1. noise level
+        best = [min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
+                for g in groups.values() if len(g.index) >= 10]
+        if self.noise is not None:
+            noise = float(self.noise)
+        elif best:
+            noise = float(np.median(best))
+        else:
+            noise = self.noise_floor_
+        self.noise_ = max(noise, self.noise_floor_)
+        tau = self.tol * self.noise_
+
+        # 2. adjacency of components through the kNN graph of the inlier points
+        adjacency = self._adjacency(X, labels, inlier)
+
+        # 3. greedy agglomeration, best first
+        self.merges_: list[dict] = []
+        self.n_evaluations_ = 0
+        # A rejected pair is tried again only once one side has grown by half.
+        rejected: dict[tuple[int, int], tuple[int, int]] = {}
+        proxy: dict[tuple[int, int], float] = {}
+        while True:
+            order = []
+            for key in adjacency:
+                if key in rejected:
+                    na, nb = rejected[key]
+                    if (len(groups[key[0]].index) < 1.5 * na
+                            and len(groups[key[1]].index) < 1.5 * nb):
+                        continue
+                    del rejected[key]
+                if key not in proxy:
+                    proxy[key] = _transfer_scale(X, groups[key[0]], groups[key[1]])
+                order.append((proxy[key], key))
+            merged_pair = None
+            for _, (a, b) in sorted(order):
+                self.n_evaluations_ += 1
+                ev = self._evaluate(X, groups[a], groups[b], tau)
+                if ev is None:
+                    rejected[(a, b)] = (len(groups[a].index), len(groups[b].index))
+                    continue
+                merged_pair = (a, b, ev)
+                break
+            if merged_pair is None:
+                break
+            a, b, (scale_u, shape, fits) = merged_pair
+            ga, gb = groups[a], groups[b]
+            self.merges_.append({"components": [sorted(ga.components), sorted(gb.components)],
+                                 "shape": shape, "scale": scale_u})
+            groups[a] = _Group(np.r_[ga.index, gb.index], ga.components + gb.components, fits)
+            del groups[b]
+            new_adj = set()
+            for p, q in adjacency:
+                p2, q2 = (a if p == b else p), (a if q == b else q)
+                if p2 != q2:
+                    new_adj.add((min(p2, q2), max(p2, q2)))
+            adjacency = new_adj
+            rejected = {(a if p == b else p, a if q == b else q): v
+                        for (p, q), v in rejected.items() if p != q and (p, q) != (a, b)}
+            rejected = {(min(k), max(k)): v for k, v in rejected.items() if k[0] != k[1]}
+            proxy = {k: v for k, v in proxy.items() if a not in k and b not in k}
+        self.groups_ = sorted(sorted(g.components) for g in groups.values())
+
+        # 4. groups that make primitives: all shapes, best by BIC
+        min_n = max(self.min_points, int(np.ceil(self.min_fraction * n_inliers)))
+        prims: list[Primitive] = []
+        self.rejected_: list[dict] = []
+        for g in groups.values():
+            reason = None
+            if len(g.index) < min_n:
+                reason = f"{len(g.index)} points < {min_n}"
+            else:
+                missing = tuple(sh for sh in shapes if sh not in g.fits)
+                if missing:
+                    g.fits.update(self._fit(X, g.index, self._axis_hints(g), shapes=missing,
+                                            gate=4.0 * tau))
+                f = g.best
+                if f is None or f.scale > tau:
+                    reason = "no shape fits at the noise level"
+                else:
+                    reason = self._coverage_problem(X[g.index], f.prim)
+            if reason is not None:
+                self.rejected_.append({"components": sorted(g.components), "reason": reason})
+                continue
+            prims.append(replace(g.best.prim, components=sorted(g.components)))
+        prims.sort(key=lambda p: -p.n_points)
+
+        # 5. reassignment, extent trimming and robust refits
+        thr = self.point_tol * self.noise_
+        for _ in range(self.n_refine):
+            if not prims:
+                break
+            point_labels = self._assign(X, inlier, prims, thr)
+            prims = self._drop_absorbed(X, prims, point_labels, thr)
+            point_labels = self._assign(X, inlier, prims, thr)
+            refit: list[Primitive] = []
+            for i, p in enumerate(prims):
+                idx = np.flatnonzero(point_labels == i)
+                idx = idx[_trim_extent(X[idx], p, thr)]
+                q = None
+                if len(idx) >= min_n:
+                    try:
+                        q = _refit(X[idx], p, self.loss)
+                    except InputError:
+                        q = None
+                if q is None:
+                    self.rejected_.append({"components": p.components,
+                                           "reason": f"kept {len(idx)} points after refits"})
+                    continue
+                refit.append(replace(q, components=p.components))
+            prims = refit
+        point_labels = self._assign(X, inlier, prims, thr) if prims else np.full(len(X), -1)
+        final = []
+        for i, p in enumerate(prims):
+            idx = np.flatnonzero(point_labels == i)
+            keep = _trim_extent(X[idx], p, thr)
+            point_labels[idx[~keep]] = -1
+            idx = idx[keep]
+            # Components: those whose points went mostly into this primitive.
+            own = [c for c in p.components if np.mean(point_labels[labels == c] == i) >= 0.5]
+            r = p.residuals(X[idx])
+            final.append(replace(p, components=sorted(own or p.components), n_points=len(idx),
+                                 rms=float(np.sqrt(np.mean(r * r))) if len(idx) else p.rms))
+        self.primitives_ = final
+        self.labels_ = point_labels.astype(np.int64)
+        return self
+
+    def _drop_absorbed(self, X: np.ndarray, prims: list[Primitive], point_labels: np.ndarray,
+                       thr: float, share: float = 0.6) -> list[Primitive]:
+        """Drop primitives (smallest first) that a larger one explains too.
+
+        A larger primitive near most of a small one's points (within ``3 thr``) is refitted
+        to both point sets; if that explains ``share`` of the small one's points and 90 %
+        of its own within ``thr``, it replaces the two (for example a strip of a board's
+        rim, which widens the board's box by the rim's own points).
+        """
+        prims = list(prims)
+        alive = list(range(len(prims)))
+        for i in sorted(alive, key=lambda i: prims[i].n_points):
+            idx_i = np.flatnonzero(point_labels == i)
+            if not len(idx_i):
+                continue
+            for j in sorted((j for j in alive if j != i), key=lambda j: -prims[j].n_points):
+                if prims[j].n_points < prims[i].n_points:
+                    continue
+                if np.mean(np.abs(prims[j].residuals(X[idx_i])) <= 3 * thr) < share:
+                    continue
+                idx_j = np.flatnonzero(point_labels == j)
+                try:
+                    q = _refit(X[np.r_[idx_j, idx_i]], prims[j], self.loss)
+                except InputError:
+                    continue
+                if (np.mean(np.abs(q.residuals(X[idx_i])) <= thr) >= share
+                        and np.mean(np.abs(q.residuals(X[idx_j])) <= thr) >= 0.9):
+                    prims[j] = replace(q, components=sorted(prims[j].components
+                                                            + prims[i].components))
+                    alive.remove(i)
+                    self.rejected_.append({"components": prims[i].components,
+                                           "reason": "explained by a larger primitive"})
+                    break
+        return [prims[i] for i in alive]
+
+    def _coverage_problem(self, x: np.ndarray, p: Primitive) -> str | None:
+        if p.type == "sphere" and self.min_sphere_coverage > 0:
+            cov = sphere_coverage(x, p)
+            if cov < self.min_sphere_coverage:
+                return f"sphere coverage {cov:.2f} < {self.min_sphere_coverage}"
+        if p.type == "cylinder" and self.min_cylinder_coverage > 0:
+            cov = cylinder_coverage(x, p)
+            if cov < self.min_cylinder_coverage:
+                return f"cylinder coverage {cov:.2f} < {self.min_cylinder_coverage}"
+        return None
+
+    def _adjacency(self, X: np.ndarray, labels: np.ndarray, inlier: np.ndarray) -> set:
+        idx = np.flatnonzero(inlier)
+        if len(idx) < 2:
+            return set()
+        k = min(self.n_neighbors + 1, len(idx))
+        _, nn = cKDTree(X[idx]).query(X[idx], k=k)
+        la = np.repeat(labels[idx], k - 1)
+        lb = labels[idx][nn[:, 1:].ravel()]
+        cross = la != lb
+        pairs = np.stack([np.minimum(la[cross], lb[cross]), np.maximum(la[cross], lb[cross])], 1)
+        if not len(pairs):
+            return set()
+        uniq, counts = np.unique(pairs, axis=0, return_counts=True)
+        return {(int(a), int(b)) for (a, b), c in zip(uniq, counts, strict=True)
+                if c >= self.min_shared}
+
+    def _evaluate(self, X: np.ndarray, ga: _Group, gb: _Group, tau: float):
+        """Best acceptable shape for the union of two groups, or None."""
+        index = np.r_[ga.index, gb.index]
+        if len(index) < 6:
+            return None
+        fits = self._fit(X, index, self._axis_hints(ga, gb), gate=4.0 * tau, lazy=True)
+        ok = {}
+        na = len(ga.index)
+        for shape, f in fits.items():
+            r_u = f.prim.residuals(X[index])
+            scale_u = robust_scale(r_u)
+            if scale_u > tau or robust_scale(r_u[:na]) > tau or robust_scale(r_u[na:]) > tau:
+                continue
+            ok[shape] = (scale_u, f)
+        if not ok:
+            return None
+        shape = min(ok, key=lambda s: ok[s][1].bic)
+        return ok[shape][0], shape, fits
+
+    @staticmethod
+    def _assign(X: np.ndarray, inlier: np.ndarray, prims: list[Primitive], thr: float
+                ) -> np.ndarray:
+        """Nearest primitive (bounded surface) of each inlier point within ``thr``."""
+        dist = np.column_stack([np.abs(p.residuals(X)) for p in prims])
+        out = np.argmin(dist, axis=1)
+        ok = inlier & (dist[np.arange(len(X)), out] <= thr)
+        return np.where(ok, out, -1).astype(np.int64)
+
+
+def _quadric_scale(x: np.ndarray) -> float:
+    """Robust scale of the residuals of a quadratic height field ``w = q(u, v)`` in the
+    points' PCA frame: a cheap, shape-agnostic noise estimate for a smooth surface patch
+    (written by hand: a 6-parameter linear least-squares problem)."""
+    y = x - x.mean(axis=0)
+    _, _, vt = np.linalg.svd(y, full_matrices=False)
+    u, v, w = (y @ vt.T).T
+    a = np.column_stack([u * u, u * v, v * v, u, v, np.ones_like(u)])
+    sol, *_ = np.linalg.lstsq(a, w, rcond=None)
+    return robust_scale(w - a @ sol)
+
+
+def _transfer_scale(X: np.ndarray, ga: _Group, gb: _Group) -> float:
+    """Smallest robust scale of the union's points under any model fitted to one part."""
+    index = np.r_[ga.index, gb.index]
+    if len(index) > 200:  # a proxy only: an even subsample is enough
+        index = index[:: len(index) // 200 + 1]
+    best = np.inf
+    for g in (ga, gb):
+        for f in g.fits.values():
+            best = min(best, robust_scale(f.prim.residuals(X[index])))
+    return best
+
+
+def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
+    """Mask of the values in the largest run of sorted ``t`` with gaps <= ``max_gap``."""
+    order = np.argsort(t)
+    ts = t[order]
+    breaks = np.flatnonzero(np.diff(ts) > max_gap)
+    starts = np.r_[0, breaks + 1]
+    ends = np.r_[breaks + 1, len(ts)]
+    k = int(np.argmax(ends - starts))
+    mask = np.zeros(len(t), dtype=bool)
+    mask[order[starts[k]:ends[k]]] = True
+    return mask
+
+
+def _trim_extent(x: np.ndarray, p: Primitive, thr: float, gap_factor: float = 20.0
+                 ) -> np.ndarray:
+    """Mask of points in the main run of a cylinder's axial / a plane's in-plane positions.
+
+    A gap larger than ``max(gap_factor * median gap, 3 * thr)`` ends the run: stray points
+    (an approach path crossing the surface's extension) are cut off.
+    """
+    if len(x) < 3 or p.type == "sphere":
+        return np.ones(len(x), dtype=bool)
+    y = x - p.center
+    coords = [y @ p.axis] if p.type == "cylinder" else [y @ p.frame[:, 0], y @ p.frame[:, 1]]
+    keep = np.ones(len(x), dtype=bool)
+    for t in coords:
+        gaps = np.diff(np.sort(t[keep]))
+        max_gap = max(gap_factor * float(np.median(gaps)) if len(gaps) else 0.0, 3.0 * thr)
+        sub = _largest_run(t[keep], max_gap)
+        idx = np.flatnonzero(keep)
+        keep[idx[~sub]] = False
+    return keep
+
+
+def sphere_coverage(points: np.typing.ArrayLike, sphere: Primitive, n_z: int = 6,
+                    n_phi: int = 12) -> float:
+    """Fraction of a sphere's surface reached by the points.
+
+    The directions from the centre are binned into ``n_z * n_phi`` equal-area cells
+    (uniform in ``cos(polar angle)`` and in azimuth); the fraction of occupied cells.
+    """
+    y = np.asarray(points, dtype=np.float64) - sphere.center
+    norm = np.linalg.norm(y, axis=1)
+    y = y[norm > 0] / norm[norm > 0, None]
+    if not len(y):
+        return 0.0
+    iz = np.minimum(((y[:, 2] + 1.0) / 2.0 * n_z).astype(int), n_z - 1)
+    ip = np.minimum(((np.arctan2(y[:, 1], y[:, 0]) + np.pi) / (2 * np.pi) * n_phi).astype(int),
+                    n_phi - 1)
+    return len(np.unique(iz * n_phi + ip)) / (n_z * n_phi)
+
+
+def cylinder_coverage(points: np.typing.ArrayLike, cylinder: Primitive, n_sectors: int = 36
+                      ) -> float:
+    """Fraction of the turn around a cylinder's axis reached by the points (``n_sectors``)."""
+    y = np.asarray(points, dtype=np.float64) - cylinder.center
+    u, v = y @ cylinder.frame[:, 0], y @ cylinder.frame[:, 1]
+    sector = np.minimum(((np.arctan2(v, u) + np.pi) / (2 * np.pi) * n_sectors).astype(int),
+                        n_sectors - 1)
+    return len(np.unique(sector)) / n_sectors
+
+
+def _refit(points: np.ndarray, p: Primitive, loss: str) -> Primitive:
+    """Robust geometric least-squares refit of ``p`` on its own points (same shape)."""
+    if p.type == "sphere":
+        return fit_sphere(points, loss=loss, center0=p.center, radius0=p.radius)
+    if p.type == "cylinder":
+        return fit_cylinder(points, loss=loss, axis0=p.axis, n_starts=1)
+    return fit_plane(points, loss=loss, two_sided=bool(p.thickness))
