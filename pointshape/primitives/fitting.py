@@ -543,10 +543,10 @@ def fit_plane(
     faces ``|n.(x - c) | = t/2``: both faces of a board traced by two fingers give one
     plane through the mid-surface and its thickness (points nearer the mid-surface than
     the faces, such as a board's rim, are left out of the faces' fit after a first pass,
-    but count for the extent). ``"auto"`` keeps the slab only when
-    it cuts the RMS of the one-face fit to under 0.3 times and both faces cover the same region (their
-    in-plane footprints overlap: a curved strip, whose middle and edges would make two
-    "faces", does not pass).
+    but count for the extent). ``"auto"`` keeps the slab only when it cuts the RMS of the
+    one-face fit to under 0.3 times and both faces cover the same region (their in-plane
+    footprints overlap: a curved strip, whose middle and edges would make two "faces",
+    does not pass).
 
     Parameters
     ----------
@@ -566,8 +566,9 @@ def fit_plane(
     Primitive or None
         ``type="plane"``, ``center`` (centre of the extent rectangle, on the mid-surface),
         ``normal`` (unit), ``extent`` ``(w, d)`` (sides of the minimum-area rectangle
-        around the projected points, ``w >= d``), ``thickness``, ``frame`` ``[e1, e2, normal]``, ``rms``, ``std_errors``
-        with ``normal_deg``, ``offset`` and ``center`` (metres).
+        around the projected points, ``w >= d``), ``thickness``, ``frame``
+        ``[e1, e2, normal]``, ``rms``, ``std_errors`` with ``normal_deg``, ``offset`` and
+        ``center`` (metres).
 
     Raises
     ------
