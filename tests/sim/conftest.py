@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -11,10 +12,17 @@ from pointshape.sim import load_object, simulate_exploration
 OBJECTS = Path(__file__).resolve().parents[2] / "configs" / "objects"
 ALL_OBJECTS = sorted(p.stem for p in OBJECTS.glob("*.yaml"))
 
-#: Tolerances, in one place.
-ON_SURFACE_M = 1e-9          # noise-free contacts lie on the primitives
-STD_REL = 0.06               # empirical std vs configured std (relative)
-RMS_RATIO_RANGE = (0.85, 1.15)
+#: Tolerances of the simulator tests, in one place (the ``tol`` fixture).
+TOLERANCES = SimpleNamespace(
+    on_surface_m=1e-9,          # noise-free contacts lie on the primitives
+    std_rel=0.06,               # empirical std vs configured std (relative)
+    rms_ratio=(0.85, 1.15),     # RMS of (distance to surface / per-axis std) of recorded contacts
+)
+
+
+@pytest.fixture(scope="session")
+def tol() -> SimpleNamespace:
+    return TOLERANCES
 
 
 @pytest.fixture(scope="session")

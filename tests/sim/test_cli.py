@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from pointshape.cli import main
-from tests.sim.conftest import OBJECTS
+
+OBJECTS = Path(__file__).resolve().parents[2] / "configs" / "objects"
 
 
 def _run(capsys, *args):

@@ -11,9 +11,10 @@ import pytest
 from pointshape.frames import matrix_from_euler_zyx
 from pointshape.io.liberty import read_liberty_ascii
 from pointshape.sim import load_object, simulate_exploration
-from tests.sim.conftest import OBJECTS
 
-DATASETS = Path(__file__).resolve().parents[2] / "datasets"
+ROOT = Path(__file__).resolve().parents[2]
+DATASETS = ROOT / "datasets"
+OBJECTS = ROOT / "configs" / "objects"
 SHIPPED = {"wine_bottle": DATASETS / "wine_bottle"} | {
     n: DATASETS / "objects" / n
     for n in ("can", "tilted_can", "ball", "box", "mug", "board", "ball_on_post")}

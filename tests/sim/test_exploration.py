@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +22,9 @@ from pointshape.sim import (
     simulate_exploration,
 )
 from pointshape.sim.exploration import CONTACT
-from tests.sim.conftest import ALL_OBJECTS, ON_SURFACE_M, RMS_RATIO_RANGE, STD_REL
+
+ALL_OBJECTS = sorted(
+    p.stem for p in (Path(__file__).resolve().parents[2] / "configs" / "objects").glob("*.yaml"))
 
 
 def test_shapes_and_stations(bottle_sim):
@@ -58,22 +61,22 @@ def test_same_seed_same_result_other_seed_differs(bottle):
 
 
 @pytest.mark.parametrize("name", ALL_OBJECTS)
-def test_noise_free_contacts_lie_on_their_primitive(sims, name):
+def test_noise_free_contacts_lie_on_their_primitive(sims, name, tol):
     sim = sims[name]
     on = sim.phase == CONTACT
     assert on.sum() > 0.8 * len(on)
     assert (sim.primitive[on] >= 0).all() and (sim.primitive[~on] == -1).all()
     d = sim.obj.distances(sim.skin[on])
     own = d[np.arange(on.sum()), sim.primitive[on]]
-    np.testing.assert_allclose(own, 0.0, atol=ON_SURFACE_M)
+    np.testing.assert_allclose(own, 0.0, atol=tol.on_surface_m)
     # ... and never inside another part of the object (the union's distance is 0 too).
-    np.testing.assert_allclose(sim.obj.sdf(sim.skin[on]), 0.0, atol=ON_SURFACE_M)
+    np.testing.assert_allclose(sim.obj.sdf(sim.skin[on]), 0.0, atol=tol.on_surface_m)
 
 
 @pytest.mark.parametrize("name", ALL_OBJECTS)
-def test_no_sample_passes_through_the_object(sims, name):
+def test_no_sample_passes_through_the_object(sims, name, tol):
     sim = sims[name]
-    assert sim.obj.sdf(sim.skin).min() > -ON_SURFACE_M
+    assert sim.obj.sdf(sim.skin).min() > -tol.on_surface_m
 
 
 @pytest.mark.parametrize("name", ALL_OBJECTS)
@@ -99,35 +102,35 @@ def test_sensor_z_points_into_the_surface(sims):
 
 
 @pytest.mark.parametrize("name", ALL_OBJECTS)
-def test_recorded_contacts_are_within_the_noise_of_the_surface(sims, name):
+def test_recorded_contacts_are_within_the_noise_of_the_surface(sims, name, tol):
     sim = sims[name]
     on = sim.phase == CONTACT
     contacts = sim.contacts_from_recording()[on]
     z = sim.obj.sdf(contacts) / sim.position_std[on]
     # The normal component of isotropic noise has the per-axis std.
-    assert RMS_RATIO_RANGE[0] < math.sqrt(np.mean(z**2)) < RMS_RATIO_RANGE[1]
+    assert tol.rms_ratio[0] < math.sqrt(np.mean(z**2)) < tol.rms_ratio[1]
     assert np.abs(z).max() < 5.0
     # Without the offset compensation the points sit ~6 mm outside.
     raw = sim.recording.position[on]
     assert np.median(sim.obj.sdf(raw)) == pytest.approx(0.006, abs=0.001)
 
 
-def test_recorded_orientation_is_the_noisy_sensor_orientation(bottle_sim):
+def test_recorded_orientation_is_the_noisy_sensor_orientation(bottle_sim, tol):
     sim = bottle_sim
     R = matrix_from_euler_zyx(sim.recording.euler_deg, degrees=True)
     cos = (np.einsum("nij,nij->n", R, sim.sensor2world) - 1.0) / 2.0
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     # Rotation-vector noise 0.2 deg per axis: angle RMS = 0.2 * sqrt(3).
-    assert math.sqrt(np.mean(angle**2)) == pytest.approx(0.2 * math.sqrt(3), rel=STD_REL)
+    assert math.sqrt(np.mean(angle**2)) == pytest.approx(0.2 * math.sqrt(3), rel=tol.std_rel)
 
 
-def test_position_noise_matches_the_model(bottle_sim):
+def test_position_noise_matches_the_model(bottle_sim, tol):
     sim = bottle_sim
     err = sim.recording.position - sim.sensor  # tracker2world is the identity
     np.testing.assert_allclose(err, sim.position_error, atol=1e-12)
     np.testing.assert_allclose(sim.position_std, sim.noise.std(sim.speed))
     z = err / sim.position_std[:, None]
-    np.testing.assert_allclose(z.std(axis=0), 1.0, rtol=STD_REL)
+    np.testing.assert_allclose(z.std(axis=0), 1.0, rtol=tol.std_rel)
     assert np.abs(z.mean(axis=0)).max() < 0.1
 
 
@@ -139,23 +142,23 @@ def _fit_floor_and_slope(sim):
     return math.sqrt(max(a, 0.0)), math.sqrt(max(b, 0.0))
 
 
-def test_static_floor_is_recovered(bottle):
+def test_static_floor_is_recovered(bottle, tol):
     noise = TrackerNoise(floor_rms_m=8e-4, rms_per_speed_s=0.0)
     sim = simulate_exploration(bottle, seed=11, noise=noise)
     floor, _ = _fit_floor_and_slope(sim)
-    assert floor == pytest.approx(8e-4, rel=STD_REL)
+    assert floor == pytest.approx(8e-4, rel=tol.std_rel)
     err = sim.recording.position - sim.sensor
-    assert math.sqrt((err**2).sum(axis=1).mean()) == pytest.approx(8e-4, rel=STD_REL)
+    assert math.sqrt((err**2).sum(axis=1).mean()) == pytest.approx(8e-4, rel=tol.std_rel)
 
 
-def test_speed_dependent_part_is_recovered(bottle):
+def test_speed_dependent_part_is_recovered(bottle, tol):
     # Without the floor the error is all speed: 3-D RMS = 2.21e-3 s * speed.
     noise = TrackerNoise(floor_rms_m=0.0, rms_per_speed_s=2.21e-3)
     sim = simulate_exploration(bottle, seed=12, noise=noise)
     err = np.linalg.norm(sim.recording.position - sim.sensor, axis=1)
     moving = sim.speed > 0.01
     ratio = math.sqrt(np.mean(err[moving] ** 2 / (2.21e-3 * sim.speed[moving]) ** 2))
-    assert ratio == pytest.approx(1.0, rel=STD_REL)
+    assert ratio == pytest.approx(1.0, rel=tol.std_rel)
     _, slope = _fit_floor_and_slope(sim)
     assert slope == pytest.approx(2.21e-3, rel=0.15)
     # Faster samples are noisier: the top speed quartile has more error than the bottom one.

@@ -9,7 +9,6 @@ import pytest
 
 from pointshape.errors import InputError
 from pointshape.sim import TrackerNoise, tracker_error_rms, tracker_error_std
-from tests.sim.conftest import STD_REL
 
 
 def test_known_answers():
@@ -53,24 +52,24 @@ def test_bad_parameters(kwargs):
 
 
 @pytest.mark.parametrize("speed", [0.0, 0.1, 0.5, 1.0])
-def test_sampled_statistics_match_the_model(speed):
+def test_sampled_statistics_match_the_model(speed, tol):
     noise = TrackerNoise()
     rng = np.random.default_rng(1)
     n = 40_000
     err = noise.sample_positions(np.full(n, speed), rng)
     assert np.abs(err.mean(axis=0)).max() < 5 * noise.std([speed])[0] / math.sqrt(n)
-    np.testing.assert_allclose(err.std(axis=0), noise.std([speed])[0], rtol=STD_REL / 3)
+    np.testing.assert_allclose(err.std(axis=0), noise.std([speed])[0], rtol=tol.std_rel / 3)
     rms3 = math.sqrt((err**2).sum(axis=1).mean())
-    assert rms3 == pytest.approx(noise.rms([speed])[0], rel=STD_REL / 3)
+    assert rms3 == pytest.approx(noise.rms([speed])[0], rel=tol.std_rel / 3)
 
 
-def test_rotation_noise_statistics():
+def test_rotation_noise_statistics(tol):
     noise = TrackerNoise(orientation_std_deg=0.3)
     R = noise.sample_rotations(20_000, np.random.default_rng(2))
     from scipy.spatial.transform import Rotation
 
     rv = np.degrees(Rotation.from_matrix(R).as_rotvec())
-    np.testing.assert_allclose(rv.std(axis=0), 0.3, rtol=STD_REL / 3)
+    np.testing.assert_allclose(rv.std(axis=0), 0.3, rtol=tol.std_rel / 3)
 
 
 def test_zero_noise_is_exact():

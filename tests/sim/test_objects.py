@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +22,9 @@ from pointshape.sim import (
     object_from_mapping,
     resolve_object,
 )
-from tests.sim.conftest import ALL_OBJECTS
 
+OBJECTS = Path(__file__).resolve().parents[2] / "configs" / "objects"
+ALL_OBJECTS = sorted(p.stem for p in OBJECTS.glob("*.yaml"))
 Z = np.array([0.0, 0.0, 1.0])
 X = np.array([1.0, 0.0, 0.0])
 ORIGIN = np.zeros(3)
