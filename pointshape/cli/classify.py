@@ -1,8 +1,8 @@
-"""``pointshape train-classifier``, ``pointshape classify`` and ``pointshape evaluate classifier``."""
+"""``pointshape train-classifier``, ``classify`` and ``evaluate classifier``."""
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -14,7 +14,7 @@ from pointshape.cli.app import app, evaluate_app, print_json_line
 CANNOT_CLASSIFY = "cannot classify"
 
 
-class FeatureChoice(str, Enum):
+class FeatureChoice(StrEnum):
     paper = "paper"
     extended = "extended"
 
@@ -41,7 +41,8 @@ def train_classifier(
                                         help="Random synthetic training shapes.")] = 20000,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the training shapes.")] = 0,
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Model file (.npz); default ./shape_classifier_<features>.npz.")] = None,
+        "--out", "-o", help="Model file (.npz); default ./shape_classifier_<features>.npz.",
+    )] = None,
     json_: Annotated[bool, typer.Option("--json", help="Last line: one JSON object.")] = False,
 ) -> None:
     """Learn the Bayes histograms from random synthetic noisy shapes and save the model."""
@@ -101,14 +102,17 @@ def classify(
     features: Annotated[FeatureChoice, typer.Option(help="Feature set.")] = FeatureChoice.extended,
     model: Annotated[Path | None, typer.Option(
         help="Model file from train-classifier (default: the shipped one).")] = None,
-    json_: Annotated[bool, typer.Option("--json", help="One JSON object per file and line.")] = False,
+    json_: Annotated[bool, typer.Option("--json",
+                                        help="One JSON object per file and line.")] = False,
 ) -> None:
     """Classify each whole point file as sphere, cylinder or plane (Bayes posterior).
 
-    A file that cannot be classified (missing, unreadable, too few points, all points
-    identical, collinear) is reported with the label "cannot classify" and the reason; the
-    exit status is then 2.
+    A file that cannot be classified (missing, unreadable, too few points,
+    all points identical, collinear) is reported with the label
+    "cannot classify" and the reason; the exit status is then 2.
     """
+    from pointshape.errors import InputError
+
     clf = _load_model(model, features)
     failed = 0
     for path in files:
@@ -123,7 +127,8 @@ def classify(
             post = ", ".join(f"{c} {p:.3f}" for c, p in row["posterior"].items())
             typer.echo(f"{path}: {row['label']} ({post}; {row['n_points']} points)")
     if failed:
-        raise typer.Exit(2)
+        # A PointshapeError (not typer.Exit) so that the CLI's main() returns exit status 2.
+        raise InputError(f"{failed} of {len(files)} files could not be classified")
 
 
 def _print_report(r: dict) -> None:

@@ -209,7 +209,7 @@ class ShapeClassifier:
             return self.fit_features(*synthetic_features(shapes, self.features))
         if y is None:
             raise InputError("fit(clouds, y) needs the class of each cloud")
-        X = np.array([eigen_features(c, self.features) for c in clouds])
+        X = np.array([eigen_features(c, self.features, covariance=False) for c in clouds])
         return self.fit_features(X, y)
 
     def fit_features(self, X: np.typing.ArrayLike, y: np.typing.ArrayLike) -> ShapeClassifier:
@@ -324,9 +324,10 @@ class ShapeClassifier:
         """
         self._check_fitted()
         if _is_list_of_clouds(points):
-            X = np.array([eigen_features(p, self.features) for p in points])
+            X = np.array([eigen_features(p, self.features, covariance=False) for p in points])
             return self.predict_proba_features(X.reshape(len(points), -1))
-        return self.predict_proba_features(eigen_features(points, self.features))
+        return self.predict_proba_features(eigen_features(points, self.features,
+                                                          covariance=False))
 
     def predict(self, points):
         """Most probable class name of one point set (str), or of each of a list (list)."""

@@ -200,17 +200,22 @@ def segment_features(
 
 
 def eigen_features(
-    points_or_cov: np.typing.ArrayLike, kind: FeatureKind = "paper"
+    points_or_cov: np.typing.ArrayLike,
+    kind: FeatureKind = "paper",
+    *,
+    covariance: bool | None = None,
 ) -> np.ndarray:
     """Rotation-, translation- and scale-invariant shape features of one point set.
 
     Parameters
     ----------
     points_or_cov : array-like, shape (n_points, 3) or (3, 3)
-        The points of one shape, or (``kind="paper"`` only) their covariance matrix. A
-        (3, 3) input is read as a covariance.
+        The points of one shape, or (``kind="paper"`` only) their covariance matrix.
     kind : {"paper", "extended"}
         Feature set; see the module docstring and :data:`FEATURE_NAMES`.
+    covariance : bool, optional
+        Whether the input is a covariance; by default a (3, 3) input is one. Pass False for
+        points that may number three.
 
     Returns
     -------
@@ -234,7 +239,9 @@ def eigen_features(
     """
     kind = check_kind(kind)
     arr = np.asarray(points_or_cov, dtype=np.float64)
-    if arr.shape == (3, 3):
+    if covariance is None:
+        covariance = arr.shape == (3, 3)
+    if covariance:
         if kind != "paper":
             raise InputError(
                 f"feature kind {kind!r} needs the points, not only their covariance (3, 3)"
@@ -258,5 +265,5 @@ def features_of_many(clouds, kind: FeatureKind = "paper") -> np.ndarray:
     features : ndarray, shape (n_clouds, n_features)
     """
     kind = check_kind(kind)
-    rows = [eigen_features(c, kind) for c in clouds]
+    rows = [eigen_features(c, kind, covariance=False) for c in clouds]
     return np.asarray(rows, dtype=np.float64).reshape(len(rows), len(FEATURE_NAMES[kind]))
