@@ -48,3 +48,18 @@ def test_refuses_input_folder(tmp_path):
     with pytest.raises(ConfigError, match="folder of input"):
         with staged_output_dir(tmp_path / "data" / "out", [inp]):
             pass
+
+
+def test_outputs_follow_umask(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        p = atomic_write_json(tmp_path / "r.json", {})
+        with staged_output_dir(tmp_path / "run") as d:
+            (d / "x").write_text("")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "run").stat().st_mode) == 0o755
