@@ -46,17 +46,17 @@ def calibrate_stereo_cmd(
 ) -> None:
     """Calibrate a stereo camera pair from chessboard views (OpenCV).
 
-    Writes stereo_calibration.yml (OpenCV FileStorage), stereo_calibration.json (rig keys,
-    errors, views) and rectified_pair.png (first view, rectified, with horizontal lines).
-    """
+    Writes stereo_calibration.yml (OpenCV FileStorage), stereo_calibration.json (rig keys, errors, views) and rectified_pair.png (first view, rectified, with horizontal lines).
+    """  # noqa: E501 - one line, so that the help text wraps as a paragraph
     from pointshape.calibration.stereo import calibrate_stereo
     from pointshape.io.images import find_stereo_pairs, read_image, side_by_side, write_image
-    from pointshape.io.outdir import staged_output_dir
+    from pointshape.io.outdir import check_output_dir, staged_output_dir
 
     cols_rows = _parse_board(board)
     pairs, unmatched = find_stereo_pairs(folder)
-    calib = calibrate_stereo(pairs, cols_rows, square, fix_k3=fix_k3)
     out_dir = out if out is not None else Path("outputs") / "stereo_calibration"
+    check_output_dir(out_dir, [folder])  # before the work, not after it
+    calib = calibrate_stereo(pairs, cols_rows, square, fix_k3=fix_k3)
     with staged_output_dir(out_dir, [folder]) as staging:
         paths = calib.save(staging)
         rig = calib.to_rig()

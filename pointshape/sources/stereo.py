@@ -380,7 +380,8 @@ def points_from_disparity(
         keep &= mask
     xyz = cv2.reprojectImageTo3D(np.where(keep, d, 0).astype(np.float32), Q.astype(np.float64))
     z = xyz[..., 2]
-    keep &= np.isfinite(xyz).all(axis=2) & (z > max(min_depth_m, 0.0)) & (z <= max_depth_m)
+    # X, Y, Z share the divisor W, so a finite Z means a finite point
+    keep &= np.isfinite(z) & (z > max(min_depth_m, 0.0)) & (z <= max_depth_m)
     rows, cols = np.nonzero(keep)
     return xyz[rows, cols].astype(np.float64), np.stack([rows, cols], axis=1)
 

@@ -356,3 +356,33 @@ def test_cli_evaluate_disparity_bad_input(motorcycle_files, tmp_path, capsys):
     assert main([*args, str(tmp_path / "broken.png"), str(f / "right.png"),
                  str(f / "gt.npy")]) == 2
     assert "cannot decode" in capsys.readouterr().err
+
+
+def test_verged_pair_end_to_end():
+    """Raw images of a textured plane seen by verged cameras: rectify, match, reproject; the
+    points land on the plane z = 0.7 m of the left camera frame."""
+    w, h, z_plane = 640, 480, 0.7
+    rig = rig_for(w, h).with_vergence(8.0)
+    tex = texture(700, 700, 3)
+    corners = np.array([[-0.3, -0.25, z_plane], [0.4, -0.25, z_plane], [0.4, 0.3, z_plane],
+                        [-0.3, 0.3, z_plane]])
+    src = np.float32([[0, 0], [699, 0], [699, 699], [0, 699]])
+
+    def view(side: str) -> np.ndarray:
+        if side == "left":
+            rvec, tvec = np.zeros(3), np.zeros(3)
+        else:
+            rvec, tvec = cv2.Rodrigues(rig.R)[0].ravel(), rig.T
+        uv, _ = cv2.projectPoints(corners, rvec, tvec, rig.K_left, rig.dist_left)
+        H = cv2.getPerspectiveTransform(src, uv.reshape(-1, 2).astype(np.float32))
+        return cv2.warpPerspective(tex, H, (w, h))
+
+    left, right = rig.rectify(view("left"), view("right"))
+    d = compute_disparity(left, right, num_disparities=128, fill_holes=False)
+    known = np.isfinite(d) & (left > 0)
+    assert known.mean() > 0.3
+    pts = points_of(cloud_from_disparity(d, rig, mask=known, frame="camera_left"))
+    assert np.median(np.abs(pts[:, 2] - z_plane)) < 0.003
+    world = points_of(cloud_from_disparity(d, rig, mask=known, frame="world"))
+    np.testing.assert_allclose(world, pts @ rig.camera_left2world[:3, :3].T
+                               + rig.camera_left2world[:3, 3], atol=1e-9)
