@@ -87,6 +87,23 @@ def read_cloud(path: str | Path):
     )
 
 
+_PCD_NATIVE = ("positions", "normals", "colors")
+
+
+def _pcd_compatible(pcd):
+    """PCD holds only (n, 1) custom fields: split an (n, k) attribute into ``name_0 .. name_k-1``."""
+    out = pcd.clone()
+    for key in list(out.point):
+        if key in _PCD_NATIVE:
+            continue
+        values = out.point[key].numpy()
+        if values.ndim == 2 and values.shape[1] > 1:
+            del out.point[key]
+            for i in range(values.shape[1]):
+                out.point[f"{key}_{i}"] = values[:, i : i + 1].copy()
+    return out
+
+
 def write_cloud(path: str | Path, pcd) -> Path:
     """Write a tensor point cloud to PLY (binary), PCD (binary) or XYZ by suffix."""
     import open3d as o3d
@@ -101,6 +118,9 @@ def write_cloud(path: str | Path, pcd) -> Path:
     tmp = path.with_name(f".{path.stem}.tmp{suffix}")
     if suffix == ".xyz":
         np.savetxt(tmp, pcd.point.positions.numpy(), fmt="%.6f")
+    elif suffix == ".pcd":
+        if not o3d.t.io.write_point_cloud(str(tmp), _pcd_compatible(pcd), write_ascii=False):
+            raise DataFormatError("Open3D could not write the cloud", path=path)
     else:
         ok = o3d.t.io.write_point_cloud(str(tmp), pcd, write_ascii=False)
         if not ok:

@@ -51,3 +51,13 @@ def test_ply_garbage_is_an_error(tmp_path):
     p.write_bytes(b"not a ply file at all")
     with pytest.raises(DataFormatError, match="no points"):
         read_cloud(p)
+
+
+def test_pcd_keeps_multicolumn_attributes_as_columns(tmp_path):
+    import open3d as o3d
+
+    pts = np.zeros((4, 3))
+    orient = np.arange(12, dtype=float).reshape(4, 3)
+    write_cloud(tmp_path / "c.pcd", to_cloud(pts, orientation=orient))
+    back = o3d.t.io.read_point_cloud(str(tmp_path / "c.pcd"))
+    np.testing.assert_allclose(back.point["orientation_2"].numpy()[:, 0], orient[:, 2])
