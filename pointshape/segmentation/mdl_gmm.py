@@ -427,6 +427,18 @@ def _merge_closest(mix: _Mixture) -> tuple[_Mixture, tuple[int, int], float]:
     return _Mixture(counts[keep], means[keep], covs[keep]), (a, b), float(dist[best])
 
 
+def _mahalanobis_sq(X: np.ndarray, means: np.ndarray, covs: np.ndarray) -> np.ndarray:
+    """Squared Mahalanobis distance of every point to every Gaussian, shape (n_samples, K).
+
+    ``||L_k^-1 (x - mu_k)||^2`` with ``covs = L L^T``, by batched matrix products
+    (several times faster than the equivalent ``einsum``).
+    """
+    inv_chol = np.linalg.inv(np.linalg.cholesky(covs))  # (K, M, M)
+    diff = X[None, :, :] - means[:, None, :]  # (K, N, M)
+    sol = np.matmul(diff, inv_chol.transpose(0, 2, 1))
+    return np.einsum("knm,knm->nk", sol, sol, optimize=False)
+
+
 def _weighted_covariances(Xc: np.ndarray, resp: np.ndarray) -> tuple[np.ndarray, ...]:
     """Counts, means and unregularised covariances of weighted points (two-pass).
 
@@ -748,7 +760,4 @@ class MDLGaussianMixture:
         Uses ``covariances_reg_``.
         """
         X = self._check_fitted_data(X)
-        inv_chol = np.linalg.inv(self._model.chol)  # (K, M, M)
-        diff = (X - self.offset_)[None, :, :] - self._model.means[:, None, :]  # (K, N, M)
-        sol = np.einsum("kij,knj->kni", inv_chol, diff)
-        return (sol**2).sum(axis=2).T
+        return _mahalanobis_sq(X - self.offset_, self._model.means, self._model.covs)

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from pointshape.errors import InputError
+from pointshape.segmentation.mdl_gmm import _mahalanobis_sq
 
 __all__ = ["component_density", "mixture_outliers"]
 
@@ -210,10 +211,8 @@ def mixture_outliers(
 
     # Rule 1: outside every component's (1 - alpha) ellipsoid.
     if alpha > 0 and n:
-        inv_chol = np.linalg.inv(np.linalg.cholesky(covs))  # (K, M, M)
-        diff = pts[None, :, :] - means[:, None, :]  # (K, N, M)
-        d2 = (np.einsum("kij,knj->kni", inv_chol, diff) ** 2).sum(axis=2)  # (K, N)
-        low_likelihood = d2.min(axis=0) > _chi2_quantile(1.0 - alpha, m)
+        d2 = _mahalanobis_sq(pts, means, covs)  # (N, K)
+        low_likelihood = d2.min(axis=1) > _chi2_quantile(1.0 - alpha, m)
     else:
         low_likelihood = np.zeros(n, dtype=bool)
     if score_quantile is not None and n:
