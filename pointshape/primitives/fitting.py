@@ -535,6 +535,7 @@ def fit_plane(
     two_sided: bool | Literal["auto"] = False,
     solver: Solver = "scipy",
     gate: float | None = None,
+    min_area: bool = True,
 ) -> Primitive | None:
     """Fit a plane (a bounded rectangle) by orthogonal least squares.
 
@@ -560,13 +561,16 @@ def fit_plane(
     gate : float, optional
         For trial fits: return ``None`` when the (one- or two-faced) fit's RMS exceeds
         ``gate`` metres.
+    min_area : bool
+        Orient the extent rectangle as the minimum-area rectangle around the projected
+        points (else along their principal axes: cheaper, for trial fits).
 
     Returns
     -------
     Primitive or None
         ``type="plane"``, ``center`` (centre of the extent rectangle, on the mid-surface),
-        ``normal`` (unit), ``extent`` ``(w, d)`` (sides of the minimum-area rectangle
-        around the projected points, ``w >= d``), ``thickness``, ``frame``
+        ``normal`` (unit), ``extent`` ``(w, d)`` (sides of the rectangle around the
+        projected points, ``w >= d``), ``thickness``, ``frame``
         ``[e1, e2, normal]``, ``rms``, ``std_errors`` with ``normal_deg``, ``offset`` and
         ``center`` (metres).
 
@@ -579,13 +583,15 @@ def fit_plane(
     if two_sided not in (True, False, "auto"):
         raise InputError(f"two_sided must be true, false or 'auto', got {two_sided!r}")
     if two_sided == "auto":
-        one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False, solver=solver)
+        one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False, solver=solver,
+                        min_area=min_area)
         x = np.asarray(points, dtype=np.float64)
         # Two faces only where the one-face fit is poor, each side of it is flat and both
         # sides cover the same region (checked first: cheaper than the slab fit).
         if (one.n_points >= 8 and (gate is None or one.rms > gate)
                 and _sides_flat(x, one) and _faces_overlap(x, one)):
-            two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True, solver=solver)
+            two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True, solver=solver,
+                            min_area=min_area)
             if two.rms < 0.3 * one.rms and _faces_overlap(x, two):
                 one = two
         return None if gate is not None and one.rms > gate else one
@@ -630,7 +636,7 @@ def fit_plane(
     # sides follow a traced board's edges, where principal axes of an uneven trace need not).
     y = x - offset_point
     u, v = y @ f1, y @ f2
-    angle = _min_area_angle(np.column_stack([u, v]))
+    angle = _min_area_angle(np.column_stack([u, v])) if min_area else 0.0
     if angle:
         c, sn = np.cos(angle), np.sin(angle)
         f1, f2 = c * f1 + sn * f2, -sn * f1 + c * f2

@@ -113,7 +113,8 @@ class PrimitiveMerger:
     n_directions : int
         Candidate axis directions searched by each trial cylinder fit.
     n_refine : int
-        Rounds of point reassignment and robust refitting.
+        Rounds of point reassignment and refitting (at least 1; plain least squares, then
+        the robust ``loss`` in the last round, which gives the standard errors).
     loss : str
         Robust loss of the final refits (see :func:`~pointshape.primitives.fitting.fit_sphere`).
     random_state : int
@@ -191,7 +192,7 @@ class PrimitiveMerger:
             if not (0 <= v < 1):
                 raise InputError(f"{name} must be in [0, 1), got {v!r}")
         for name, lo in (("min_points", 6), ("n_neighbors", 1), ("min_shared", 1),
-                         ("max_fit_points", 20), ("n_directions", 1), ("n_refine", 0)):
+                         ("max_fit_points", 20), ("n_directions", 1), ("n_refine", 1)):
             v = getattr(self, name)
             if int(v) != v or v < lo:
                 raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
@@ -225,7 +226,8 @@ class PrimitiveMerger:
                                         n_starts=1, n_directions=self.n_directions,
                                         solver="fast", gate=gate)
                 else:
-                    prim = fit_plane(sub, two_sided="auto", solver="fast", gate=gate)
+                    prim = fit_plane(sub, two_sided="auto", solver="fast", gate=gate,
+                                     min_area=False)
             except InputError:
                 continue
             if prim is None:
@@ -349,30 +351,40 @@ class PrimitiveMerger:
         prims: list[Primitive] = []
         self.rejected_: list[dict] = []
         for g in groups.values():
-            reason = None
+            chosen, reasons = None, []
             if len(g.index) < min_n:
-                reason = f"{len(g.index)} points < {min_n}"
+                reasons.append(f"{len(g.index)} points < {min_n}")
             else:
                 missing = tuple(sh for sh in shapes if sh not in g.fits)
                 if missing:
                     g.fits.update(self._fit(X, g.index, self._axis_hints(g), shapes=missing,
                                             gate=4.0 * tau))
-                f = g.best
-                if f is None or f.scale > tau:
-                    reason = "no shape fits at the noise level"
-                else:
-                    reason = self._coverage_problem(X[g.index], f.prim)
-            if reason is not None:
-                self.rejected_.append({"components": sorted(g.components), "reason": reason})
+                # The best shape by BIC that fits at the noise level and covers enough of
+                # its surface (a wavy depth scan of a wall may prefer a huge cylinder).
+                for f in sorted(g.fits.values(), key=lambda f: f.bic):
+                    if f.scale > tau:
+                        reasons.append(f"{f.prim.type} scale {f.scale * 1e3:.2f} mm > "
+                                       f"{tau * 1e3:.2f} mm")
+                        continue
+                    problem = self._coverage_problem(X[g.index], f.prim)
+                    if problem:
+                        reasons.append(problem)
+                        continue
+                    chosen = f
+                    break
+            if chosen is None:
+                self.rejected_.append({"components": sorted(g.components),
+                                       "reason": "; ".join(reasons) or "no shape could be fitted"})
                 continue
-            prims.append(replace(g.best.prim, components=sorted(g.components)))
+            prims.append(replace(chosen.prim, components=sorted(g.components)))
         prims.sort(key=lambda p: -p.n_points)
 
         # 5. reassignment, extent trimming and robust refits
         thr = self.point_tol * self.noise_
-        for _ in range(self.n_refine):
+        for rnd in range(self.n_refine):
             if not prims:
                 break
+            last = rnd == self.n_refine - 1  # plain fast fits first, the robust loss last
             point_labels = self._assign(X, inlier, prims, thr)
             prims = self._drop_absorbed(X, prims, point_labels, thr)
             point_labels = self._assign(X, inlier, prims, thr)
@@ -383,7 +395,7 @@ class PrimitiveMerger:
                 q = None
                 if len(idx) >= min_n:
                     try:
-                        q = _refit(X[idx], p, self.loss)
+                        q = _refit(X[idx], p, self.loss if last else None)
                     except InputError:
                         q = None
                 if q is None:
@@ -430,7 +442,7 @@ class PrimitiveMerger:
                     continue
                 idx_j = np.flatnonzero(point_labels == j)
                 try:
-                    q = _refit(X[np.r_[idx_j, idx_i]], prims[j], self.loss)
+                    q = _refit(X[np.r_[idx_j, idx_i]], prims[j], None)
                 except InputError:
                     continue
                 if (np.mean(np.abs(q.residuals(X[idx_i])) <= thr) >= share
@@ -585,10 +597,12 @@ def cylinder_coverage(points: np.typing.ArrayLike, cylinder: Primitive, n_sector
     return len(np.unique(sector)) / n_sectors
 
 
-def _refit(points: np.ndarray, p: Primitive, loss: str) -> Primitive:
-    """Robust geometric least-squares refit of ``p`` on its own points (same shape)."""
+def _refit(points: np.ndarray, p: Primitive, loss: str | None) -> Primitive:
+    """Geometric least-squares refit of ``p`` on its own points (same shape), started from
+    ``p``: with the robust ``loss`` through scipy, or (``loss=None``) plain and fast."""
+    kw = {"loss": loss} if loss is not None else {"solver": "fast"}
     if p.type == "sphere":
-        return fit_sphere(points, loss=loss, center0=p.center, radius0=p.radius)
+        return fit_sphere(points, center0=p.center, radius0=p.radius, **kw)
     if p.type == "cylinder":
-        return fit_cylinder(points, loss=loss, axis0=p.axis, n_starts=1)
-    return fit_plane(points, loss=loss, two_sided=bool(p.thickness))
+        return fit_cylinder(points, axis0=p.axis, n_starts=1, **kw)
+    return fit_plane(points, two_sided=bool(p.thickness), **kw)

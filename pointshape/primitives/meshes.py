@@ -97,8 +97,19 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
 
 
 def to_open3d(vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
-              color: tuple[float, float, float] | None = None):
-    """Legacy ``open3d.geometry.TriangleMesh`` from arrays, with vertex normals and a colour."""
+              color: tuple[float, float, float] | None = None,
+              vertex_colors: np.typing.ArrayLike | None = None):
+    """Legacy ``open3d.geometry.TriangleMesh`` from arrays, with vertex normals and colours.
+
+    Parameters
+    ----------
+    vertices : array-like, shape (n_vertices, 3)
+    triangles : array-like of int, shape (n_triangles, 3)
+    color : tuple of 3 floats, optional
+        One RGB colour (0..1) for the whole mesh.
+    vertex_colors : array-like, shape (n_vertices, 3), optional
+        RGB per vertex (0..1); overrides ``color``.
+    """
     o3d = _o3d()
     v = np.asarray(vertices, dtype=np.float64)
     t = np.asarray(triangles)
@@ -111,14 +122,23 @@ def to_open3d(vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v),
                                      o3d.utility.Vector3iVector(t.astype(np.int32)))
     mesh.compute_vertex_normals()
-    if color is not None:
+    if vertex_colors is not None:
+        vc = np.asarray(vertex_colors, dtype=np.float64)
+        if vc.shape != v.shape:
+            raise InputError(f"Expected vertex_colors of shape {v.shape}, got shape {vc.shape}")
+        mesh.vertex_colors = o3d.utility.Vector3dVector(np.clip(vc, 0.0, 1.0))
+    elif color is not None:
         mesh.paint_uniform_color(np.asarray(color, dtype=np.float64))
     return mesh
 
 
 def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
-               color: tuple[float, float, float] | None = None) -> Path:
+               color: tuple[float, float, float] | None = None,
+               vertex_colors: np.typing.ArrayLike | None = None) -> Path:
     """Write a triangle mesh to PLY (binary) or OBJ by suffix, atomically.
+
+    Colours (``color`` or ``vertex_colors``, see :func:`to_open3d`) are written as vertex
+    colours (OBJ: ``v x y z r g b``).
 
     Raises
     ------
@@ -132,7 +152,7 @@ def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.ty
         raise DataFormatError(
             f"cannot write a mesh as {suffix!r}: expected one of {', '.join(MESH_SUFFIXES)}",
             path=path)
-    mesh = to_open3d(vertices, triangles, color)
+    mesh = to_open3d(vertices, triangles, color, vertex_colors)
     mesh.triangle_normals = o3d.utility.Vector3dVector()  # OBJ cannot hold them; PLY need not
     path.parent.mkdir(parents=True, exist_ok=True)
     # Written under its final name in a private folder beside it, then renamed into place.
@@ -140,7 +160,7 @@ def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.ty
     try:
         tmp = tmp_dir / path.name
         ok = o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False,
-                                        write_vertex_colors=color is not None,
+                                        write_vertex_colors=mesh.has_vertex_colors(),
                                         print_progress=False)
         if not ok or not tmp.is_file():
             raise DataFormatError("Open3D could not write the mesh", path=path)

@@ -1,0 +1,237 @@
+"""Shape retrieval from a point set: the paper's method end to end, with whole primitives.
+
+:func:`retrieve_shapes` runs, on an array of points (metres):
+
+1. the MDL Gaussian mixture (:class:`~pointshape.segmentation.MDLGaussianMixture`,
+   Bouman's order selection from ``k0`` components down);
+2. outlier removal from the mixture (:func:`~pointshape.segmentation.outliers.mixture_outliers`:
+   approach and retreat paths, lift-offs);
+3. merging of the over-segmented components into whole spheres, cylinders and planes,
+   refined by geometric least squares (:class:`~pointshape.primitives.merge.PrimitiveMerger`);
+4. for each primitive, the Bayes classifier's posterior (paper IV-A, eq. 6) and the
+   covariance matching of the paper's IV-B (rotation, Euler angles, scale and Förstner
+   distances to the ideal sphere, cylinder and plane covariances).
+
+The primitive's ``type`` is the geometric one (the shape whose least-squares fit explains
+the points best by BIC); the classifier's posterior is reported beside it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from pointshape.cloud import check_points
+from pointshape.errors import InputError
+from pointshape.primitives.merge import PrimitiveMerger
+from pointshape.primitives.model import Primitive
+
+#: Fewest points :func:`retrieve_shapes` accepts.
+MIN_RETRIEVAL_POINTS = 10
+
+
+@dataclass
+class ShapeRetrieval:
+    """What :func:`retrieve_shapes` found.
+
+    Attributes
+    ----------
+    primitives : list of Primitive
+        Whole primitives, largest first.
+    labels_ : ndarray of int, shape (n_points,)
+        Index into ``primitives`` of each point; -1 for outliers and for points no
+        primitive explains.
+    outlier_mask : ndarray of bool, shape (n_points,)
+        Points the mixture marked as outliers.
+    component_labels : ndarray of int, shape (n_points,)
+        GMM component of each point (-1 for outliers).
+    gmm : MDLGaussianMixture
+        The fitted mixture.
+    noise : float
+        Noise level (metres) the merge used.
+    merger : PrimitiveMerger
+        The fitted merger (``merges_``, ``rejected_``, ``groups_`` tell how it decided).
+    """
+
+    primitives: list[Primitive]
+    labels_: np.ndarray
+    outlier_mask: np.ndarray
+    component_labels: np.ndarray
+    gmm: Any
+    noise: float
+    merger: PrimitiveMerger | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.labels_.shape[0])
+
+    @property
+    def n_outliers(self) -> int:
+        return int(self.outlier_mask.sum())
+
+    @property
+    def n_unexplained(self) -> int:
+        """Inliers that no primitive explains (for example a bottle's shoulder)."""
+        return int(((self.labels_ < 0) & ~self.outlier_mask).sum())
+
+    def to_json(self) -> dict[str, Any]:
+        """Counts and primitives as plain JSON (the body of ``result.json``'s shape part)."""
+        return {
+            "n_points": self.n_points,
+            "n_outliers": self.n_outliers,
+            "n_unexplained": self.n_unexplained,
+            "n_components": int(self.gmm.n_components_) if self.gmm is not None else 0,
+            "noise_m": float(self.noise),
+            "primitives": [p.to_json() for p in self.primitives],
+        }
+
+
+def _check_input(points: np.typing.ArrayLike) -> np.ndarray:
+    x = check_points(points, min_points=MIN_RETRIEVAL_POINTS, name="points")
+    s = np.linalg.svd(x - x.mean(axis=0), compute_uv=False)
+    if s[0] <= 1e-12 * max(1.0, float(np.abs(x).max())):
+        raise InputError(f"Cannot retrieve shapes: all {len(x)} points are identical")
+    if s[1] <= 1e-7 * s[0]:
+        raise InputError(
+            f"Cannot retrieve shapes: the {len(x)} points are collinear "
+            "(no sphere, cylinder or plane)")
+    return x
+
+
+def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> Primitive:
+    """Add the classifier posterior and the covariance matching to a fitted primitive.
+
+    Parameters
+    ----------
+    prim : Primitive
+        A geometric fit (type, centre, sizes).
+    points : ndarray, shape (n_points, 3)
+        Its points.
+    classifier : ShapeClassifier, optional
+        Gives ``posterior``; left empty when None or when the points cannot be classified.
+
+    Returns
+    -------
+    Primitive
+        With ``posterior``, ``distances`` (Förstner distances to the three ideal shapes),
+        and ``rotation``, ``euler_zyx``, ``scale`` of the match to its own type.
+    """
+    from pointshape.primitives.matching import match_all
+
+    posterior: dict[str, float] = {}
+    if classifier is not None:
+        try:
+            post = classifier.predict_proba(points)
+            posterior = {c: float(p) for c, p in zip(classifier.classes_, post, strict=True)}
+        except InputError:
+            posterior = {}
+    try:
+        matches = match_all(np.cov(points.T))
+    except InputError:
+        return replace(prim, posterior=posterior)
+    own = matches[prim.type]
+    return replace(
+        prim, posterior=posterior,
+        distances={k: float(m.distance) for k, m in matches.items()},
+        rotation=np.asarray(own.rotation), euler_zyx=np.asarray(own.euler_zyx),
+        scale=np.asarray(own.scale),
+    )
+
+
+def retrieve_shapes(
+    points: np.typing.ArrayLike,
+    *,
+    k0: int = 20,
+    features: str = "extended",
+    outliers: bool | dict[str, Any] = True,
+    merge: dict[str, Any] | None = None,
+    classifier=None,
+    random_state: int = 0,
+) -> ShapeRetrieval:
+    """Retrieve whole spheres, cylinders and planes from a point set.
+
+    Parameters
+    ----------
+    points : array-like, shape (n_points, 3)
+        Points in metres (a grasp-exploration trace, or a downsampled scan).
+    k0 : int
+        Initial number of Gaussians of the MDL mixture (capped by the data size).
+    features : {"paper", "extended"}
+        Feature set of the Bayes classifier that gives each primitive's ``posterior``.
+    outliers : bool or dict
+        ``True``: the mixture's outlier rules with their defaults; a dict: keyword
+        arguments of :func:`~pointshape.segmentation.outliers.mixture_outliers`;
+        ``False``: keep every point.
+    merge : dict, optional
+        Parameters of :class:`~pointshape.primitives.merge.PrimitiveMerger` (``noise``,
+        ``tol``, ``point_tol``, ``min_points``, ``min_fraction``, coverages, ...).
+    classifier : ShapeClassifier, optional
+        Default: ``ShapeClassifier.load_default(features)``.
+    random_state : int
+        Seed of every random step.
+
+    Returns
+    -------
+    ShapeRetrieval
+
+    Raises
+    ------
+    InputError
+        Fewer than 10 points, NaN or inf, all points identical, collinear points, bad
+        parameters. A point set in which no primitive is found at the noise level returns
+        an empty ``primitives`` list ("cannot classify"), not an error.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pointshape.primitives import retrieve_shapes
+    >>> rng = np.random.default_rng(0)
+    >>> d = rng.normal(size=(800, 3))
+    >>> ball = 0.05 * d / np.linalg.norm(d, axis=1, keepdims=True)
+    >>> res = retrieve_shapes(ball + rng.normal(0, 3e-4, ball.shape))
+    >>> [(p.type, round(p.radius, 3)) for p in res.primitives]
+    [('sphere', 0.05)]
+    """
+    import time
+
+    from pointshape.primitives.classifier import ShapeClassifier
+    from pointshape.segmentation.mdl_gmm import MDLGaussianMixture
+    from pointshape.segmentation.outliers import mixture_outliers
+
+    x = _check_input(points)
+    if not isinstance(outliers, bool | dict):
+        raise InputError(f"outliers must be true, false or a dict of rule parameters, "
+                         f"got {outliers!r}")
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    gmm = MDLGaussianMixture(k0=k0, random_state=random_state).fit(x)
+    t1 = time.perf_counter()
+    timings["gmm"] = t1 - t0
+    if outliers is False:
+        mask = np.zeros(len(x), dtype=bool)
+    else:
+        kwargs = outliers if isinstance(outliers, dict) else {}
+        try:
+            mask = np.asarray(mixture_outliers(gmm, x, **kwargs), dtype=bool)
+        except TypeError as exc:
+            raise InputError(f"outliers: {exc}") from None
+    comp = np.where(mask, -1, np.asarray(gmm.labels_, dtype=np.int64))
+    t2 = time.perf_counter()
+    timings["outliers"] = t2 - t1
+    try:
+        merger = PrimitiveMerger(random_state=random_state, **(merge or {}))
+    except TypeError as exc:
+        raise InputError(f"merge: {exc}") from None
+    merger.fit(x, comp)
+    t3 = time.perf_counter()
+    timings["merge"] = t3 - t2
+    clf = classifier if classifier is not None else ShapeClassifier.load_default(features)
+    prims = [describe_primitive(p, x[merger.labels_ == i], clf)
+             for i, p in enumerate(merger.primitives_)]
+    timings["describe"] = time.perf_counter() - t3
+    return ShapeRetrieval(primitives=prims, labels_=merger.labels_.copy(), outlier_mask=mask,
+                          component_labels=comp, gmm=gmm, noise=merger.noise_, merger=merger,
+                          timings=timings)
