@@ -473,8 +473,8 @@ class MDLGaussianMixture:
         Stop EM when one iteration gains at most ``tol`` nats of total
         log-likelihood. ``None`` is Bouman's rule
         :math:`\\epsilon = 0.01\\,(1 + M + M(M+1)/2)\\log(NM)` (CLUSTER's
-        ``epsilon``: one hundredth of the MDL price of one component's
-        parameters), e.g. 0.87 nats for 2,000 points in 3-D.
+        ``epsilon``: one fiftieth of the MDL price ``Lc log(NM) / 2`` of one
+        component), e.g. 0.87 nats for 2,000 points in 3-D.
     reg_covar : float, default 1e-5
         Added to every covariance diagonal during EM, *relative to the mean
         variance of the data* (Bouman's ``Rmin = mean(diag(cov(X))) / 1e5``), so
@@ -526,6 +526,8 @@ class MDLGaussianMixture:
     tol_ : float
         The stopping threshold used (nats).
     n_features_in_ : int
+    offset_ : ndarray, shape (n_features,)
+        Mean of the training points; EM runs on centred data.
 
     Notes
     -----
