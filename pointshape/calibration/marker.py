@@ -210,8 +210,24 @@ class MarkerCandidate:
     rejected: str = ""
 
 
-def read_gray(image: str | Path | np.typing.ArrayLike, name: str = "image") -> np.ndarray:
-    """Load an image (path or array) as float32 grey levels in [0, 1], shape (height, width).
+def read_gray(
+    image: str | Path | np.typing.ArrayLike,
+    name: str = "image",
+    brightness: Literal["white", "gray"] = "white",
+) -> np.ndarray:
+    """Load an image (path or array) as float32 levels in [0, 1], shape (height, width).
+
+    Parameters
+    ----------
+    image : path or array-like, shape (h, w), (h, w, 3) or (h, w, 4)
+        Grey, BGR or BGRA (uint8, uint16 or float in [0, 1]).
+    name : str
+        How the image is called in messages.
+    brightness : {"white", "gray"}
+        How a colour image becomes one channel: ``"white"`` (default) takes the
+        smallest of B, G, R, so only surfaces bright in every channel (white tape)
+        stay bright while a brightly coloured background does not; ``"gray"`` is the
+        usual luminance. Grey images are used as they are.
 
     Raises
     ------
@@ -230,10 +246,12 @@ def read_gray(image: str | Path | np.typing.ArrayLike, name: str = "image") -> n
         img = np.asarray(image)
     if img.ndim == 3 and img.shape[2] == 4:
         img = img[:, :, :3]
+    if brightness not in ("white", "gray"):
+        raise InputError(f"Expected brightness 'white' or 'gray', got {brightness!r}")
     if img.ndim == 3 and img.shape[2] == 3:
         if img.dtype == np.float64:
             img = img.astype(np.float32)
-        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        img = img.min(axis=2) if brightness == "white" else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
     if img.ndim != 2 or img.size == 0:
         raise InputError(f"Expected {name} of shape (h, w) or (h, w, 3), got shape {img.shape}")
     if img.dtype == np.uint8:
@@ -317,6 +335,7 @@ def find_marker_candidates(
     max_aspect: float = 3.0,
     min_fill: float = 0.6,
     min_contrast: float = 0.15,
+    brightness: Literal["white", "gray"] = "white",
 ) -> list[MarkerCandidate]:
     """Bright compact blobs that could be the white-tape marker, largest first.
 
@@ -335,13 +354,15 @@ def find_marker_candidates(
         Smallest blob area over its moment-ellipse area (rejects ragged blobs).
     min_contrast : float
         Smallest peak-minus-background brightness (0..1) for any blob to count.
+    brightness : {"white", "gray"}
+        How a colour image becomes one channel (see :func:`read_gray`).
 
     Returns
     -------
     candidates : list of MarkerCandidate
         The blobs that passed every filter.
     """
-    gray = read_gray(image)
+    gray = read_gray(image, brightness=brightness)
     blobs = _blobs(gray, threshold, min_area, max_area, max_aspect, min_fill, min_contrast)
     return sorted((b for b in blobs if not b.rejected), key=lambda b: -b.area)
 
@@ -357,6 +378,7 @@ def detect_marker(
     max_aspect: float = 3.0,
     min_fill: float = 0.6,
     min_contrast: float = 0.15,
+    brightness: Literal["white", "gray"] = "white",
 ) -> np.ndarray:
     """Sub-pixel centre (u, v) of the one white-tape marker in an image.
 
@@ -367,7 +389,7 @@ def detect_marker(
         How the image is called in messages (default: its path, or "image").
     select : {"unique", "largest"}
         With several candidates: raise (``"unique"``, default) or take the largest.
-    threshold, min_area, max_area, max_aspect, min_fill, min_contrast
+    threshold, min_area, max_area, max_aspect, min_fill, min_contrast, brightness
         See :func:`find_marker_candidates`.
 
     Returns
@@ -386,7 +408,7 @@ def detect_marker(
         raise InputError(f"Expected select 'unique' or 'largest', got {select!r}")
     if name is None:
         name = str(image) if isinstance(image, (str, Path)) else "image"
-    gray = read_gray(image, name=name)
+    gray = read_gray(image, name=name, brightness=brightness)
     blobs = _blobs(gray, threshold, min_area, max_area, max_aspect, min_fill, min_contrast)
     good = sorted((b for b in blobs if not b.rejected), key=lambda b: -b.area)
     if not good:
@@ -554,8 +576,9 @@ def locate_marker(
     names = {}
     for side, img in (("left", left), ("right", right)):
         names[side] = f"{side} image {img}" if isinstance(img, (str, Path)) else f"{side} image"
-    gl = read_gray(left, names["left"])
-    gr = read_gray(right, names["right"])
+    brightness = detect_kwargs.pop("brightness", "white")
+    gl = read_gray(left, names["left"], brightness)
+    gr = read_gray(right, names["right"], brightness)
     if gl.shape != gr.shape:
         raise InputError(
             f"left and right images differ in size: {gl.shape[1]}x{gl.shape[0]} vs "

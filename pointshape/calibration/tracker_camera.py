@@ -21,8 +21,9 @@ writes one)::
                     (the truth, for simulated sessions)
     *.csv           one row per position: tracker_x, tracker_y, tracker_z (metres,
                     tracker frame) and the image files in columns left, right
-                    (relative to the CSV); optional marker_x, marker_y, marker_z
-                    (true marker centre, camera_left frame)
+                    (relative to the CSV; or left_image, right_image); optional
+                    marker_x, marker_y, marker_z or camera_x, camera_y, camera_z
+                    (true marker centre, camera_left frame: simulated sessions)
     left_000.png, right_000.png, ...
 
 Pairs CSV (what ``pointshape calibrate tracker-camera --pairs`` reads): header
@@ -320,7 +321,7 @@ def load_session(folder: str | Path, rig: str | Path | None = None) -> MarkerSes
         csv_path = _find_one(folder, "*.csv", "positions CSV (with tracker_x)", _is_positions_csv)
     cols, lines, index = _read_csv_table(
         csv_path, TRACKER_COLUMNS, ("left", "right", "left_image", "right_image", "index",
-                                    *MARKER_COLUMNS),
+                                    *MARKER_COLUMNS, *CAMERA_COLUMNS),
     )
     if not lines:
         raise DataFormatError("no positions (rows) in the session CSV", path=csv_path)
@@ -348,8 +349,9 @@ def load_session(folder: str | Path, rig: str | Path | None = None) -> MarkerSes
             paths.append(p)
         images[side] = paths
     truth = None
-    if all(c in index for c in MARKER_COLUMNS):
-        truth = _numeric(cols, MARKER_COLUMNS, lines, csv_path)
+    for truth_cols in (MARKER_COLUMNS, CAMERA_COLUMNS):
+        if truth is None and all(c in index for c in truth_cols):
+            truth = _numeric(cols, truth_cols, lines, csv_path)
     return MarkerSession(folder, rig_data, tracker, images["left"], images["right"], truth,
                          rig_data.tracker2camera, csv_path, np.asarray(lines), rig_path)
 

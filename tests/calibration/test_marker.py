@@ -85,6 +85,18 @@ def test_centroid_on_colour_and_16_bit_images():
                                                                          abs=CENTROID_PX)
 
 
+def test_white_tape_among_bright_colours():
+    # a saturated orange patch is as bright as the tape in luminance but not white
+    grey = _disc_image((300.0, 200.0), radius=7)
+    bgr = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+    cv2.circle(bgr, (100, 400), 9, (30, 200, 255), -1)
+    assert detect_marker(bgr) == pytest.approx([300, 200], abs=CENTROID_PX)
+    with pytest.raises(InputError, match="ambiguous"):
+        detect_marker(bgr, brightness="gray")
+    with pytest.raises(InputError, match="brightness"):
+        detect_marker(bgr, brightness="red")
+
+
 def test_detect_from_file(tmp_path):
     path = tmp_path / "m.png"
     cv2.imwrite(str(path), _disc_image((321.5, 99.25)))

@@ -72,6 +72,8 @@ class DetectMarkersParams(StepParams):
     max_aspect: float = Field(3.0, ge=1, le=100)
     min_fill: float = Field(0.6, ge=0, le=2)
     min_contrast: float = Field(0.15, gt=0, le=1)
+    brightness: Literal["white", "gray"] = Field("white", description="colour images: min "
+                                                 "of B, G, R (white tape) or luminance")
     pairs_name: str = Field("pairs", pattern=_NAME, description="stem of the pairs CSV")
 
 
@@ -86,7 +88,7 @@ def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
     obs = observe_session(session, on_missing=p.on_missing, select=p.select,
                           threshold=p.threshold, min_area=p.min_area, max_area=p.max_area,
                           max_aspect=p.max_aspect, min_fill=p.min_fill,
-                          min_contrast=p.min_contrast)
+                          min_contrast=p.min_contrast, brightness=p.brightness)
     pairs = obs.pairs
     ctx.put_cloud(p.output, to_cloud(pairs.camera, tracker=pairs.tracker, uv_left=pairs.uv_left,
                                      uv_right=pairs.uv_right,
