@@ -73,11 +73,13 @@ def _classify_one(clf, path: Path) -> dict:
     from pointshape.cloud import points_of
     from pointshape.errors import PointshapeError
     from pointshape.io.clouds import read_cloud
+    from pointshape.primitives.features import eigen_features
     from pointshape.primitives.matching import match_all
 
     try:
         pts = points_of(read_cloud(path))
-        post = clf.predict_proba(pts)
+        feats = eigen_features(pts, clf.features, covariance=False)
+        post = clf.predict_proba_features(feats)
         cov = np.cov(pts.T, bias=True)
         distances = {k: round(m.distance, 4) for k, m in match_all(cov).items()}
     except PointshapeError as exc:
@@ -92,6 +94,7 @@ def _classify_one(clf, path: Path) -> dict:
         "posterior": {c: round(float(p), 6) for c, p in zip(clf.classes_, post, strict=True)},
         "n_points": int(pts.shape[0]),
         "features": clf.features,
+        "unseen_features": clf.unseen_features(feats),
         "distances": distances,
     }
 
@@ -112,6 +115,7 @@ def classify(
     "cannot classify" and the reason; the exit status is then 2.
     """
     from pointshape.errors import InputError
+    from pointshape.primitives.features import FEATURE_NAMES
 
     clf = _load_model(model, features)
     failed = 0
@@ -125,7 +129,13 @@ def classify(
             typer.echo(f"error: {path}: {CANNOT_CLASSIFY}: {row['reason']}", err=True)
         else:
             post = ", ".join(f"{c} {p:.3f}" for c, p in row["posterior"].items())
-            typer.echo(f"{path}: {row['label']} ({post}; {row['n_points']} points)")
+            unseen = row["unseen_features"]
+            note = ""
+            if len(unseen) == len(FEATURE_NAMES[clf.features]):
+                note = "; outside the training shapes: the posterior is the prior"
+            elif unseen:
+                note = f"; {'/'.join(unseen)} unlike any training shape"
+            typer.echo(f"{path}: {row['label']} ({post}; {row['n_points']} points{note})")
     if failed:
         # A PointshapeError (not typer.Exit) so that the CLI's main() returns exit status 2.
         raise InputError(f"{failed} of {len(files)} files could not be classified")
@@ -141,7 +151,8 @@ def _print_report(r: dict) -> None:
     for c, row in zip(classes, r["confusion"], strict=True):
         typer.echo(f"{c:>10}" + "".join(f"{v:>10d}" for v in row))
     for title, key in (("cylinders by h / (2 r)", "cylinder_buckets"),
-                       ("planes by b / a", "plane_buckets")):
+                       ("planes by b / a", "plane_buckets"),
+                       ("spheres by number of points", "sphere_buckets")):
         typer.echo(f"{title}:")
         for b in r[key]:
             hi = "inf" if b["high"] is None else f"{b['high']:g}"

@@ -305,6 +305,47 @@ class ShapeClassifier:
         post /= post.sum(axis=1, keepdims=True)
         return post[0] if single else post
 
+    def block_support(self, X: np.typing.ArrayLike, factor: float = 10.0) -> np.ndarray:
+        """Whether features fall, histogram by histogram, where some training shape fell.
+
+        A feature vector is outside a histogram's support when every class's likelihood in
+        its bin is below ``factor`` times that class's smoothing floor
+        :math:`\\alpha / (N_s + \\alpha B)`: no training shape of any class came near it,
+        so that histogram leaves the posterior as it was (the uniform prior if it is the only
+        one). Real clouds with outliers or clutter, and surface patches, often land there.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_features,) or (n_shapes, n_features)
+        factor : float
+
+        Returns
+        -------
+        inside : ndarray of bool, shape (n_blocks,) or (n_shapes, n_blocks)
+            One column per histogram (:attr:`blocks_`).
+        """
+        self._check_fitted()
+        X = np.asarray(X, dtype=np.float64)
+        X2 = np.atleast_2d(X)
+        cols = []
+        for blk, edges, like, counts in zip(self.blocks_, self.edges_, self.likelihoods_,
+                                            self.counts_, strict=True):
+            n_bins = np.prod(counts.shape[1:])
+            floor = self.alpha / (counts.reshape(3, -1).sum(1) + self.alpha * n_bins)
+            idx = tuple(_bin_index(X2[:, k], e) for k, e in zip(blk, edges, strict=True))
+            vals = like[(slice(None), *idx)].T                     # (n, 3)
+            cols.append((vals > factor * floor).any(axis=1))
+        inside = np.column_stack(cols)
+        return inside[0] if X.ndim == 1 else inside
+
+    def unseen_features(self, X: np.typing.ArrayLike) -> list[str]:
+        """Names of the features of one vector whose histogram has not seen it (see
+        :meth:`block_support`); empty when the vector is inside every histogram."""
+        inside = self.block_support(np.asarray(X, dtype=np.float64).reshape(-1))
+        names = FEATURE_NAMES[self.features]
+        return [names[k] for blk, ok in zip(self.blocks_, inside, strict=True) if not ok
+                for k in blk]
+
     def predict_proba(self, points) -> np.ndarray:
         """Posterior over :attr:`classes_` of one point set, or of each of a list.
 
@@ -486,6 +527,8 @@ def synthetic_features(
 #: Cylinder ``h / (2 r)`` bucket edges for the per-aspect accuracy of :func:`evaluate_classifier`
 #: (1.22 = sqrt(6) / 2 is the cylinder with the covariance of a sphere).
 CYLINDER_BUCKETS = (0.0, 0.25, 0.5, 0.8, 1.0, 1.15, 1.3, 1.5, 2.0, 3.0, np.inf)
+#: Sphere point-count bucket edges (few points: a noisier covariance).
+SPHERE_BUCKETS = (0, 200, 400, 700, 1000, np.inf)
 #: Rectangle ``b / a`` bucket edges.
 PLANE_BUCKETS = (0.0, 0.4, 0.6, 0.8, 0.9, 1.0)
 
@@ -535,8 +578,9 @@ def evaluate_classifier(
     -------
     report : dict
         ``accuracy``; ``confusion`` (3 x 3 list, rows = truth, columns = prediction, in
-        ``classes`` order); ``per_class`` accuracy; ``cylinder_buckets`` and ``plane_buckets``
-        (accuracy and predictions per ``h / (2 r)`` or ``b / a`` range); ``features``,
+        ``classes`` order); ``per_class`` accuracy; ``cylinder_buckets``, ``plane_buckets``
+        and ``sphere_buckets`` (accuracy and predictions per ``h / (2 r)``, ``b / a`` or
+        point-count range [low, high)); ``features``,
         ``trials``, ``random_state``, ``train_random_state``, ``protocol``.
     """
     clf._check_fitted()
@@ -546,13 +590,15 @@ def evaluate_classifier(
         )
     proto = protocol or clf.protocol or PAPER_PROTOCOL
     shapes = RandomShapes(trials, protocol=proto, random_state=random_state)
-    rows, aspect = [], []
+    rows, aspect, counts = [], [], []
     for batch in shapes.blocks():
         world = np.concatenate([batch.world_points(j) for j in range(len(batch))])
         f, _ = segment_features(world, batch.counts, clf.features)
         rows.append(f)
         aspect.append(batch.aspect)
+        counts.append(batch.counts)
     X, aspect, truth = np.concatenate(rows), np.concatenate(aspect), shapes.labels
+    counts = np.concatenate(counts).astype(float)
     pred = clf.predict_proba_features(X).argmax(axis=1)
     confusion = np.zeros((3, 3), dtype=int)
     np.add.at(confusion, (truth, pred), 1)
@@ -566,6 +612,7 @@ def evaluate_classifier(
                       for c in range(3) if confusion[c].sum()},
         "cylinder_buckets": _buckets(truth == 1, aspect, truth, pred, CYLINDER_BUCKETS),
         "plane_buckets": _buckets(truth == 2, aspect, truth, pred, PLANE_BUCKETS),
+        "sphere_buckets": _buckets(truth == 0, counts, truth, pred, SPHERE_BUCKETS),
         "random_state": int(random_state),
         "train_random_state": int(clf.random_state),
         "n_shapes_train": int(clf.n_shapes_),

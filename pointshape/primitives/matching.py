@@ -53,7 +53,7 @@ from typing import Literal
 import numpy as np
 
 from pointshape.errors import InputError
-from pointshape.frames import euler_zyx_from_matrix, matrix_from_euler_zyx
+from pointshape.frames import euler_zyx_from_matrix
 from pointshape.primitives.features import check_covariance, sorted_eigh
 
 ShapeName = Literal["sphere", "cylinder", "plane"]
@@ -195,6 +195,19 @@ class CovarianceMatch:
                 "distance": float(self.distance), "noise_floor": float(self.noise_floor)}
 
 
+def _rot_zyx(angles: np.ndarray) -> np.ndarray:
+    """``Rz(a) @ Ry(b) @ Rx(c)``: :func:`~pointshape.frames.matrix_from_euler_zyx` for one
+    triple, written out because the LM loop calls it a few dozen times per fit and
+    scipy's ``Rotation`` costs ~80 us a call."""
+    ca, cb, cc = np.cos(angles)
+    sa, sb, sc = np.sin(angles)
+    return np.array([
+        [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+        [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+        [-sb, cb * sc, cb * cc],
+    ])
+
+
 def _log_residual(cov: np.ndarray, R: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Six entries of log(D^-1/2 R^T cov R D^-1/2), off-diagonals times sqrt(2)."""
     inv_sqrt = 1.0 / np.sqrt(d)
@@ -326,7 +339,7 @@ def match_covariance(
         x0 = s0
     else:
         def fun(x):
-            R = R0 @ matrix_from_euler_zyx(x[:3])
+            R = R0 @ _rot_zyx(x[:3])
             return _log_residual(reg, R, _model_diag(shape, x[3:], floor))
         x0 = np.concatenate([np.zeros(3), s0])
     sol = least_squares(fun, x0, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12)
@@ -335,7 +348,7 @@ def match_covariance(
         R, log_s = R0, x
         scale = np.full(3, np.exp(log_s[0]))
     else:
-        R, log_s = R0 @ matrix_from_euler_zyx(x[:3]), x[3:]
+        R, log_s = R0 @ _rot_zyx(x[:3]), x[3:]
         s = np.exp(log_s)
         if shape == "cylinder":
             scale = np.array([s[0], s[0], s[1]])

@@ -111,6 +111,20 @@ def test_bayes_rule_on_a_known_histogram():
     np.testing.assert_allclose(clf.predict_proba_features([0.5, 0.5]), [1 / 3] * 3, rtol=1e-12)
 
 
+def test_support_flags_shapes_unlike_any_training_shape(extended, paper, clear_shapes):
+    from pointshape.primitives import eigen_features
+
+    for pts in clear_shapes.values():
+        assert extended.unseen_features(eigen_features(pts, "extended")) == []
+        assert extended.block_support(eigen_features(pts, "extended")).tolist() == [True, True]
+    # a solid Gaussian blob is no surface: its radii spread like no training shape's
+    blob = eigen_features(np.random.default_rng(0).normal(size=(500, 3)), "extended")
+    assert extended.unseen_features(blob) == ["cv_radial", "cv_axial"]
+    # a thick slab: e_min = 0.05 is neither a plane's (< 0.005) nor any cylinder's with e_mid 0.3
+    assert paper.unseen_features([0.3, 0.05]) == ["e_mid", "e_min"]
+    assert paper.block_support(np.array([[0.3, 0.05], [0.95, 0.9]])).tolist() == [[False], [True]]
+
+
 def test_fit_on_clouds_with_names(clear_shapes):
     clouds, names = list(clear_shapes.values()) * 3, list(clear_shapes) * 3
     clf = ShapeClassifier("extended", smoothing=2.0).fit(clouds, names)
@@ -234,6 +248,8 @@ def test_cli_classify_json(datasets, capsys):
     rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     assert [r["file"] for r in rows] == list(map(str, files))
     assert rows[0]["label"] == "plane"
+    # the real plane has ~730 points off it: its e_min is like no training plane's
+    assert rows[0]["unseen_features"] == ["e_mid", "e_min"]
     for r in rows:
         assert set(r["posterior"]) == set(SHAPE_CLASSES) and r["n_points"] > 3000
         assert sum(r["posterior"].values()) == pytest.approx(1.0, abs=1e-5)

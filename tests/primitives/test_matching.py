@@ -123,6 +123,13 @@ def test_levenberg_marquardt_converges_from_a_perturbed_start(shape):
     assert _angle_deg(m.rotation[:, 2], R_TRUE[:, 2]) < 1e-4
 
 
+def test_written_out_euler_matrix_is_the_frames_one():
+    from pointshape.primitives.matching import _rot_zyx
+
+    for a in np.random.default_rng(0).uniform(-np.pi, np.pi, (20, 3)):
+        np.testing.assert_allclose(_rot_zyx(a), matrix_from_euler_zyx(a), atol=1e-15)
+
+
 def test_match_all_gives_d_psi():
     cyl = R_TRUE @ ideal_covariance("cylinder", (0.03, 0.03, 0.3)) @ R_TRUE.T
     d = {k: m.distance for k, m in match_all(cyl).items()}
