@@ -2,7 +2,8 @@
 
 Public API (re-exported here)::
 
-    from pointshape.primitives import ShapeClassifier, eigen_features, match_all
+    from pointshape.primitives import ShapeClassifier, eigen_features, match_all, retrieve_shapes
+    prims = retrieve_shapes(points).primitives   # whole spheres, cylinders, planes
     clf = ShapeClassifier.load_default(features="extended")
     clf.predict_proba(points)           # (3,) posterior over clf.classes_
     match_all(np.cov(points.T))         # {"sphere": CovarianceMatch, ...}: d_Psi, R, scale
@@ -40,5 +41,7 @@ __all__ = [
 # Geometric fitting, merging and whole-shape retrieval (another module's owner).
 from pointshape.primitives.fitting import fit_cylinder, fit_plane, fit_sphere  # noqa: E402
 from pointshape.primitives.model import Primitive  # noqa: E402
+from pointshape.primitives.retrieval import ShapeRetrieval, retrieve_shapes  # noqa: E402
 
-__all__ += ["Primitive", "fit_cylinder", "fit_plane", "fit_sphere"]
+__all__ += ["Primitive", "ShapeRetrieval", "fit_cylinder", "fit_plane", "fit_sphere",
+            "retrieve_shapes"]

@@ -36,19 +36,22 @@ from __future__ import annotations
 import json
 from functools import lru_cache
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from pointshape.errors import DataFormatError, InputError
 from pointshape.primitives.features import (
     FEATURE_NAMES,
+    SHAPE_CLASSES,
     FeatureKind,
     check_kind,
     eigen_features,
     segment_features,
 )
-from pointshape.sim.training import PAPER_PROTOCOL, SHAPE_CLASSES, RandomShapes, ShapeProtocol
+
+if TYPE_CHECKING:  # pointshape.sim imports the whole simulator (~1 s): only when training
+    from pointshape.sim.training import RandomShapes, ShapeProtocol
 
 #: Folder of the shipped models (package data).
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -118,8 +121,9 @@ class ShapeClassifier:
         Dirichlet pseudo-count added to every bin (> 0, so no likelihood is zero).
     n_shapes : int
         Random synthetic shapes :meth:`fit` draws when given no data (the paper: 20,000).
-    protocol : ShapeProtocol, optional
-        How they are drawn (:data:`~pointshape.sim.training.PAPER_PROTOCOL` by default).
+    protocol : ShapeProtocol or dict, optional
+        How they are drawn (:data:`~pointshape.sim.training.PAPER_PROTOCOL` by default); a
+        dict is ``ShapeProtocol.to_dict()`` (a loaded model keeps its protocol so).
     random_state : int
         Seed of the synthetic training shapes.
 
@@ -160,7 +164,7 @@ class ShapeClassifier:
         smoothing: float = 1.0,
         alpha: float = 1e-3,
         n_shapes: int = 20000,
-        protocol: ShapeProtocol | None = None,
+        protocol: ShapeProtocol | dict | None = None,
         random_state: int = 0,
     ) -> None:
         self.features = features
@@ -173,6 +177,23 @@ class ShapeClassifier:
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
+    def training_protocol(self) -> ShapeProtocol:
+        """The training protocol as a :class:`~pointshape.sim.training.ShapeProtocol`."""
+        from pointshape.sim.training import PAPER_PROTOCOL, ShapeProtocol
+
+        if self.protocol is None:
+            return PAPER_PROTOCOL
+        if isinstance(self.protocol, dict):
+            try:
+                return ShapeProtocol(**{k: tuple(v) for k, v in self.protocol.items()})
+            except TypeError as exc:
+                raise InputError(f"protocol: {exc}") from None
+        if not isinstance(self.protocol, ShapeProtocol):
+            raise InputError(
+                f"protocol must be a ShapeProtocol or a dict, got {type(self.protocol).__name__}"
+            )
+        return self.protocol
+
     def _check_params(self) -> None:
         check_kind(self.features)
         if isinstance(self.bins, bool) or not isinstance(self.bins, int | np.integer) \
@@ -202,9 +223,11 @@ class ShapeClassifier:
         """
         self._check_params()
         if clouds is None:
+            from pointshape.sim.training import RandomShapes
+
             if y is not None:
                 raise InputError("y given without clouds")
-            shapes = RandomShapes(self.n_shapes, protocol=self.protocol or PAPER_PROTOCOL,
+            shapes = RandomShapes(self.n_shapes, protocol=self.training_protocol(),
                                   random_state=self.random_state)
             return self.fit_features(*synthetic_features(shapes, self.features))
         if y is None:
@@ -380,10 +403,12 @@ class ShapeClassifier:
     # ---------------------------------------------------------------- storage
     def save(self, path: str | Path) -> Path:
         """Write the model as ``.npz`` (no pickled objects), atomically."""
+        import io
+
         from pointshape.io.outdir import atomic_write_bytes
 
         self._check_fitted()
-        import io
+        proto = self.training_protocol().to_dict()
 
         arrays: dict[str, np.ndarray] = {
             "format": np.array(MODEL_FORMAT),
@@ -395,7 +420,7 @@ class ShapeClassifier:
             "alpha": np.array(float(self.alpha)),
             "n_shapes": np.array(self.n_shapes_),
             "random_state": np.array(self.random_state),
-            "protocol": np.array(json.dumps((self.protocol or PAPER_PROTOCOL).to_dict())),
+            "protocol": np.array(json.dumps(proto)),
             "n_blocks": np.array(len(self.blocks_)),
         }
         for b, (blk, edges) in enumerate(zip(self.blocks_, self.edges_, strict=True)):
@@ -432,8 +457,10 @@ class ShapeClassifier:
                 raise DataFormatError(
                     f"model format {int(data['format'])}, expected {MODEL_FORMAT}", path=path
                 )
-            proto = ShapeProtocol(**{k: tuple(v) for k, v in
-                                     json.loads(str(data["protocol"])).items()})
+            proto = json.loads(str(data["protocol"]))
+            if not isinstance(proto, dict) or not all(
+                    isinstance(v, list) and len(v) == 2 for v in proto.values()):
+                raise DataFormatError(f"malformed protocol {proto!r}", path=path)
             clf = cls(
                 str(data["features"]), bins=int(data["bins"]),
                 bin_spacing=str(data["bin_spacing"]), smoothing=float(data["smoothing"]),
@@ -583,12 +610,14 @@ def evaluate_classifier(
         point-count range [low, high)); ``features``,
         ``trials``, ``random_state``, ``train_random_state``, ``protocol``.
     """
+    from pointshape.sim.training import RandomShapes
+
     clf._check_fitted()
     if random_state == clf.random_state:
         raise InputError(
             f"evaluation seed {random_state} equals the training seed: choose another one"
         )
-    proto = protocol or clf.protocol or PAPER_PROTOCOL
+    proto = protocol or clf.training_protocol()
     shapes = RandomShapes(trials, protocol=proto, random_state=random_state)
     rows, aspect, counts = [], [], []
     for batch in shapes.blocks():

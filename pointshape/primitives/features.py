@@ -35,6 +35,9 @@ from pointshape.errors import InputError
 
 FeatureKind = Literal["paper", "extended"]
 
+#: The three shape classes, in the order of every posterior and histogram.
+SHAPE_CLASSES: tuple[str, str, str] = ("sphere", "cylinder", "plane")
+
 #: Names of the features of each kind, in the order :func:`eigen_features` returns them.
 FEATURE_NAMES: dict[str, tuple[str, ...]] = {
     "paper": ("e_mid", "e_min"),

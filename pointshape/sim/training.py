@@ -37,9 +37,13 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pointshape.errors import InputError
+from pointshape.primitives.features import SHAPE_CLASSES
 
-#: The three shape classes, in the order of every posterior and histogram.
-SHAPE_CLASSES: tuple[str, str, str] = ("sphere", "cylinder", "plane")
+__all__ = [
+    "BLOCK_SIZE", "PAPER_PROTOCOL", "SHAPE_CLASSES", "RandomShapes", "ShapeBatch", "ShapeProtocol",
+    "SyntheticShape", "random_batch", "random_shape", "rms_radius", "sample_cylinder",
+    "sample_rectangle", "sample_sphere",
+]
 
 
 def _check_range(name: str, lo: float, hi: float, minimum: float = 0.0) -> None:

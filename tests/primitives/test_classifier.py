@@ -209,6 +209,10 @@ def test_bad_training_data():
         clf.fit_features(np.zeros((3, 2)), ["sphere", "cube", "plane"])
     with pytest.raises(InputError, match="needs the class"):
         clf.fit([np.zeros((20, 3))])
+    with pytest.raises(InputError, match="protocol must be"):
+        ShapeClassifier(protocol=5).fit()
+    with pytest.raises(InputError, match="protocol"):
+        ShapeClassifier(protocol={"colour": [0, 1]}).fit()
     with pytest.raises(InputError, match="not fitted"):
         ShapeClassifier().predict_proba(np.random.default_rng(0).normal(size=(20, 3)))
 
