@@ -300,7 +300,10 @@ def random_batch(
     plane_aspect = rng.uniform(*p.plane_aspect, b)
     aspect = np.where(labels == 0, 1.0, np.where(labels == 1, cyl_aspect, plane_aspect))
     noise_std = rng.uniform(*p.noise, b) * rms_radius(labels, size, aspect)
-    rotation = Rotation.random(b, random_state=rng).as_matrix()
+    # Uniform random rotations from normalised 4-D Gaussians (drawn by numpy, so the stream
+    # does not depend on how scipy's Rotation.random draws).
+    quat = rng.standard_normal((b, 4))
+    rotation = Rotation.from_quat(quat / np.linalg.norm(quat, axis=1, keepdims=True)).as_matrix()
     center = rng.uniform(-0.5, 0.5, (b, 3))
     order = np.argsort(labels, kind="stable")
     seg_counts = counts[order]
