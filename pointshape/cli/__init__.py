@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``pointshape`` console script; returns the exit status."""
     _load_commands()
     try:
-        app(args=argv, prog_name="pointshape", standalone_mode=False)
+        status = app(args=argv, prog_name="pointshape", standalone_mode=False)
     except PointshapeError as exc:
         lines = str(exc).splitlines() or [type(exc).__name__]
         click.echo(f"error: {lines[0]}", err=True)
@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
             err=True,
         )
         return 1
-    return 0
+    # Without standalone mode click returns the code of a `typer.Exit(code)` instead of raising.
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":

@@ -133,3 +133,16 @@ def test_step_needing_missing_cloud(capsys, tmp_path):
     p.write_text("name: x\nsteps:\n  - op: export_cloud\n    cloud: nothing\n")
     code, _, err = _run(capsys, "run", str(p), "--out", str(tmp_path / "o"))
     assert code == 2 and "needs cloud 'nothing'" in err
+
+
+def test_exit_code_of_typer_exit_is_kept(capsys):
+    import typer
+
+    from pointshape.cli.app import app
+
+    @app.command("_exit_three", hidden=True)
+    def _exit_three() -> None:
+        raise typer.Exit(3)
+
+    assert main(["_exit_three"]) == 3
+    assert main(["--help"]) == 0
