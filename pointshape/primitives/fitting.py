@@ -542,12 +542,12 @@ def fit_plane(
     The plain fit is PCA (exact total least squares); a robust loss refines it with
     :func:`scipy.optimize.least_squares`. ``two_sided=True`` fits a slab, two parallel
     faces ``|n.(x - c) | = t/2``: both faces of a board traced by two fingers give one
-    plane through the mid-surface and its thickness (points nearer the mid-surface than
-    the faces, such as a board's rim, are left out of the faces' fit after a first pass,
-    but count for the extent). ``"auto"`` keeps the slab only when it cuts the RMS of the
-    one-face fit to under 0.3 times and both faces cover the same region (their in-plane
-    footprints overlap: a curved strip, whose middle and edges would make two "faces",
-    does not pass).
+    plane through the mid-surface and its thickness (points off both faces by more than
+    three robust standard deviations, such as a board's rim, are left out of the faces'
+    fit after a first pass, but count for the extent). ``"auto"`` keeps the slab only when
+    it cuts the RMS of the one-face fit to under 0.3 times and both faces cover the same
+    region (their in-plane footprints overlap: a curved strip, whose middle and edges
+    would make two "faces", does not pass).
 
     Parameters
     ----------
@@ -615,9 +615,11 @@ def fit_plane(
     else:
         theta, f = _solve(fun, theta0, loss, f_scale, solver=solver)
         if two_sided:
-            # Points nearer the mid-surface than the faces (a board's rim) are left out of
-            # the faces' fit; they still count for the extent.
-            keep = fun(theta)[0] > -0.5 * abs(theta[3])
+            # Points off both faces by more than 3 robust standard deviations (a board's
+            # rim, between the faces) are left out of the faces' fit; they still count for
+            # the extent.
+            r0 = fun(theta)[0]
+            keep = np.abs(r0) <= 3.0 * 1.4826 * float(np.median(np.abs(r0)))
             if 4 <= keep.sum() < len(x):
                 faces = x[keep]
                 theta, f = _solve(fun, theta, loss, f_scale, solver=solver)

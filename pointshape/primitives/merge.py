@@ -9,8 +9,10 @@ the mixture's outlier rules leave some lift-off and approach points inside the
 surface components.
 
 1. **Noise level.** Every component gets a local quadric height field, a sphere
-   and a plane; ``noise_`` is the median over components of the best robust
-   scale (or the ``noise`` given), floored at ``noise_floor``.
+   and a plane (and a cylinder, when those fit it 1.5 times worse than the lower
+   quartile of components: a ring around a cylinder); ``noise_`` is the median over
+   components of the best robust scale (or the ``noise`` given), floored at
+   ``noise_floor``.
 2. **Adjacency.** Two components are neighbours when at least ``min_shared``
    edges of the k-nearest-neighbour graph of the points join them.
 3. **Greedy agglomeration.** Neighbouring pairs are tried best first (by how well
@@ -45,7 +47,13 @@ from scipy.spatial import cKDTree
 
 from pointshape.cloud import check_points
 from pointshape.errors import InputError
-from pointshape.primitives.fitting import fit_cylinder, fit_plane, fit_sphere
+from pointshape.primitives.fitting import (
+    _basis,
+    _levenberg_marquardt,
+    fit_cylinder,
+    fit_plane,
+    fit_sphere,
+)
 from pointshape.primitives.model import SHAPES, Primitive
 
 #: Free parameters of each shape in the BIC (a two-faced plane has one more).
@@ -104,6 +112,10 @@ class PrimitiveMerger:
         Fraction of a sphere's directions (72 equal-area cells) its points must reach.
     min_cylinder_coverage : float
         Fraction of the turn around a cylinder's axis (36 sectors) its points must reach.
+    reject_cones_deg : float or None
+        A group that a cone of at least this half-angle explains clearly better (BIC
+        lower by 10) than its sphere, cylinder or plane is no primitive (a bottle's
+        shoulder); ``None`` skips the test.
     n_neighbors : int
         k of the k-nearest-neighbour graph that decides which components touch.
     min_shared : int
@@ -146,9 +158,10 @@ class PrimitiveMerger:
         tol: float = 3.0,
         point_tol: float = 4.0,
         min_points: int = 20,
-        min_fraction: float = 0.03,
+        min_fraction: float = 0.06,
         min_sphere_coverage: float = 0.2,
         min_cylinder_coverage: float = 0.3,
+        reject_cones_deg: float | None = 10.0,
         n_neighbors: int = 8,
         min_shared: int = 3,
         max_fit_points: int = 300,
@@ -166,6 +179,7 @@ class PrimitiveMerger:
         self.min_fraction = min_fraction
         self.min_sphere_coverage = min_sphere_coverage
         self.min_cylinder_coverage = min_cylinder_coverage
+        self.reject_cones_deg = reject_cones_deg
         self.n_neighbors = n_neighbors
         self.min_shared = min_shared
         self.max_fit_points = max_fit_points
@@ -233,9 +247,20 @@ class PrimitiveMerger:
             if prim is None:
                 continue
             r = prim.residuals(sub)
+            scale = robust_scale(r)
+            keep = np.abs(r) <= max(3.0 * scale, self.point_tol * self.noise_)
+            if keep.mean() < 0.97 and keep.sum() >= 10:
+                # Heavy tails (a strip of a neighbouring surface, stray points): refit once
+                # on the points near the surface, so the model is the dominant surface's.
+                try:
+                    prim = _refit(sub[keep], prim, None)
+                except InputError:
+                    continue
+                r = prim.residuals(sub)
+                scale = robust_scale(r)
             p = _N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
-            bic = n * np.log(max(float(np.mean(r * r)), floor2)) + p * np.log(n)
-            fits[shape] = _Fit(prim, robust_scale(r), float(bic))
+            bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
+            fits[shape] = _Fit(prim, scale, float(bic))
         return fits
 
     @staticmethod
@@ -270,6 +295,7 @@ class PrimitiveMerger:
         labels = labels.astype(np.int64)
         self._rng = np.random.default_rng(self.random_state)
         self.noise_floor_ = float(self.noise_floor)
+        self.noise_ = float(self.noise) if self.noise is not None else 0.0  # until estimated
         shapes = tuple(self.shapes)
         inlier = labels >= 0
         n_inliers = int(inlier.sum())
@@ -284,13 +310,20 @@ class PrimitiveMerger:
                     sh for sh in shapes if sh != "cylinder") or ("cylinder",))
             groups[c] = g
 
-        # 1. noise level
-        best = [min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
-                for g in groups.values() if len(g.index) >= 10]
+        # 1. noise level: per component the best of a local quadric, a sphere and a plane;
+        #    components those fit badly (rings around a cylinder) also get a cylinder.
+        best = {c: min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
+                for c, g in groups.items() if len(g.index) >= 10}
+        if best and "cylinder" in shapes:
+            low = float(np.percentile(list(best.values()), 25))
+            for c in [c for c, b in best.items() if b > 1.5 * low]:
+                cyl = self._fit(X, groups[c].index, [], shapes=("cylinder",))
+                groups[c].fits.update(cyl)
+                best[c] = min([best[c]] + [f.scale for f in cyl.values()])
         if self.noise is not None:
             noise = float(self.noise)
         elif best:
-            noise = float(np.median(best))
+            noise = float(np.median(list(best.values())))
         else:
             noise = self.noise_floor_
         self.noise_ = max(noise, self.noise_floor_)
@@ -372,6 +405,11 @@ class PrimitiveMerger:
                         continue
                     chosen = f
                     break
+                if chosen is not None and self.reject_cones_deg is not None:
+                    problem = self._cone_problem(X, g, chosen)
+                    if problem:
+                        reasons.append(problem)
+                        chosen = None
             if chosen is None:
                 self.rejected_.append({"components": sorted(g.components),
                                        "reason": "; ".join(reasons) or "no shape could be fitted"})
@@ -416,8 +454,11 @@ class PrimitiveMerger:
             r = p.residuals(X[idx])
             final.append(replace(p, components=sorted(own or p.components), n_points=len(idx),
                                  rms=float(np.sqrt(np.mean(r * r))) if len(idx) else p.rms))
-        self.primitives_ = final
-        self.labels_ = point_labels.astype(np.int64)
+        order = sorted(range(len(final)), key=lambda i: -final[i].n_points)  # largest first
+        remap = np.full(len(final) + 1, -1, dtype=np.int64)
+        remap[order] = np.arange(len(final))
+        self.primitives_ = [final[i] for i in order]
+        self.labels_ = remap[point_labels.astype(np.int64)]  # -1 stays -1 (last entry)
         return self
 
     def _drop_absorbed(self, X: np.ndarray, prims: list[Primitive], point_labels: np.ndarray,
@@ -454,6 +495,30 @@ class PrimitiveMerger:
                                            "reason": "explained by a larger primitive"})
                     break
         return [prims[i] for i in alive]
+
+    def _cone_problem(self, X: np.ndarray, g: _Group, chosen: _Fit) -> str | None:
+        """A reason to reject the group when a cone (a frustum such as a bottle's shoulder)
+        explains it clearly better (BIC) than its chosen shape, with a half-angle of at
+        least ``reject_cones_deg``."""
+        cyl = g.fits.get("cylinder")
+        if cyl is None:
+            return None
+        sub = X[self._subsample(g.index)]
+        n = len(sub)
+        if n < 20:
+            return None
+        scale_cone, half_angle = _fit_cone(sub, cyl.prim)
+        if abs(half_angle) < self.reject_cones_deg:
+            return None
+        scale = robust_scale(chosen.prim.residuals(sub))
+        floor2 = self.noise_floor_ ** 2
+        p = _N_PARAMS[chosen.prim.type] + (1 if chosen.prim.thickness else 0)
+        bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
+        bic_cone = n * np.log(max(scale_cone * scale_cone, floor2)) + 6 * np.log(n)
+        if bic_cone < bic - 10.0:
+            return (f"a cone (half-angle {abs(half_angle):.0f} deg) fits better than a "
+                    f"{chosen.prim.type} ({scale_cone * 1e3:.2f} vs {scale * 1e3:.2f} mm)")
+        return None
 
     def _coverage_problem(self, x: np.ndarray, p: Primitive) -> str | None:
         if p.type == "sphere" and self.min_sphere_coverage > 0:
@@ -509,6 +574,45 @@ class PrimitiveMerger:
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)
+
+
+def _cone_residual_jac(x, theta, p0, d0, e1, e2):
+    """Orthogonal distance to a cone ``radius(t) = r0 + k t`` along the axis, and its
+    Jacobian (written by hand: only used to tell a frustum from a cylinder).
+
+    ``theta = (a, b, u, v, r0, k)``: axis ``d = (d0 + a e1 + b e2)/|.|``, axis point
+    ``p = p0 + u e1 + v e2``.
+    """
+    a, b, u, v, r0, k = theta
+    g = d0 + a * e1 + b * e2
+    gn = np.linalg.norm(g)
+    d = g / gn
+    y = x - (p0 + u * e1 + v * e2)
+    t = y @ d
+    w = y - t[:, None] * d
+    rho = np.maximum(np.linalg.norm(w, axis=1), 1e-15)
+    c = 1.0 / np.sqrt(1.0 + k * k)
+    q = rho - r0 - k * t
+    we1, we2 = w @ e1, w @ e2
+    jac = np.empty((len(x), 6))
+    jac[:, 0] = c * (-(t / rho) - k) * we1 / gn
+    jac[:, 1] = c * (-(t / rho) - k) * we2 / gn
+    jac[:, 2] = c * (-we1 / rho + k * (e1 @ d))
+    jac[:, 3] = c * (-we2 / rho + k * (e2 @ d))
+    jac[:, 4] = -c
+    jac[:, 5] = -c * (t + q * k * c * c)
+    return q * c, jac
+
+
+def _fit_cone(x: np.ndarray, cyl: Primitive) -> tuple[float, float]:
+    """Fit a cone to ``x`` starting from a cylinder; return (robust scale, half-angle deg)."""
+    d0 = cyl.axis
+    e1, e2 = _basis(d0)
+    p0 = cyl.center
+    theta = _levenberg_marquardt(lambda t: _cone_residual_jac(x, t, p0, d0, e1, e2),
+                                 np.array([0.0, 0.0, 0.0, 0.0, cyl.radius, 0.0]), max_iter=20)
+    r = _cone_residual_jac(x, theta, p0, d0, e1, e2)[0]
+    return robust_scale(r), float(np.degrees(np.arctan(theta[5])))
 
 
 def _quadric_scale(x: np.ndarray) -> float:

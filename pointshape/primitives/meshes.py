@@ -2,7 +2,8 @@
 
 Meshes are built with Open3D's generators (``TriangleMesh.create_sphere``,
 ``create_cylinder`` (with caps), ``create_box``) in the primitive's own frame and
-moved into place; a plane of no thickness becomes a double-sided quad. The
+moved into place; a plane is a box: its two traced faces' slab, or, for one face, a
+thin box (0.2 % of its larger side). The
 library form is plain arrays, ``(vertices (n, 3) float64, triangles (m, 3) int32)``;
 :func:`to_open3d` and :func:`write_mesh` convert and write by suffix.
 """
@@ -84,15 +85,12 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
             raise InputError("cannot mesh a plane without an extent")
         w = _positive(prim.extent[0], "extent[0]", prim)
         d = _positive(prim.extent[1], "extent[1]", prim)
-        t = float(prim.thickness or 0.0)
-        if t > 0:
-            mesh = o3d.geometry.TriangleMesh.create_box(w, d, t)  # corner at the origin
-            local = np.asarray(mesh.vertices) - [w / 2, d / 2, t / 2]
-            tris = np.asarray(mesh.triangles, dtype=np.int32)
-        else:
-            local = np.array([[-w, -d, 0], [w, -d, 0], [w, d, 0], [-w, d, 0]]) / 2.0
-            front = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
-            tris = np.vstack([front, front[:, ::-1]])  # both sides visible
+        # A box: the traced slab, or a thin one for a one-faced plane (a flat quad would
+        # need both windings, which z-fight in renders).
+        t = float(prim.thickness or 0.0) or max(2e-3 * max(w, d), 1e-5)
+        mesh = o3d.geometry.TriangleMesh.create_box(w, d, t)  # corner at the origin
+        local = np.asarray(mesh.vertices) - [w / 2, d / 2, t / 2]
+        tris = np.asarray(mesh.triangles, dtype=np.int32)
     return local @ frame.T + center, tris
 
 

@@ -96,7 +96,7 @@ class MergeRules(BaseModel):
     tol: float = Field(3.0, gt=0, le=100, description="fit at the noise: scale <= tol*noise")
     point_tol: float = Field(4.0, gt=0, le=100, description="point of a primitive: <= this*noise")
     min_points: int = Field(20, ge=6, le=1_000_000)
-    min_fraction: float = Field(0.03, ge=0, lt=1)
+    min_fraction: float = Field(0.06, ge=0, lt=1)
     min_sphere_coverage: float = Field(0.2, ge=0, lt=1)
     min_cylinder_coverage: float = Field(0.3, ge=0, lt=1)
     n_neighbors: int = Field(8, ge=1, le=100)
