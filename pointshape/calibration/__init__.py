@@ -7,6 +7,8 @@ The public surface is this package; the modules behind it are cut by concept:
 - :mod:`~pointshape.calibration.rig`: :class:`StereoRig` (files, vergence, rectification).
 - :mod:`~pointshape.calibration.rigid`: Arun's SVD least-squares rigid transform, RANSAC.
 - :mod:`~pointshape.calibration.marker`: white-tape marker detection and triangulation.
+- :mod:`~pointshape.calibration.tracker_camera`: the tracker-camera calibration (paper V-B):
+  correspondences, sessions, ``tracker2camera``, error against N, overlays.
 """
 
 from pointshape.calibration.marker import (
@@ -35,11 +37,50 @@ from pointshape.calibration.stereo import (
     calibrate_stereo,
     find_chessboard,
 )
+from pointshape.calibration.tracker_camera import (
+    ErrorCurve,
+    MarkerSession,
+    Pairs,
+    SessionObservations,
+    TrackerCameraCalibration,
+    calibrate_tracker_camera,
+    calibration_summary,
+    draw_disc,
+    fingertip_overlay,
+    format_pairs_csv,
+    load_session,
+    observe_session,
+    overlay_points,
+    pixels_of,
+    plot_error_vs_n,
+    random_workspace_points,
+    read_pairs_csv,
+    render_marker_pair,
+    reprojection_error_vs_n,
+    reprojection_errors,
+    synthetic_rig,
+    transform_error,
+    write_pairs_csv,
+    write_png,
+    write_synthetic_session,
+)
 
 __all__ = [
-    "MarkerCandidate", "MarkerObservation", "Rectification", "RigCameras", "RigConfig",
-    "StereoCalibration", "StereoRig", "board_points", "calibrate_stereo", "check_spread",
-    "detect_marker", "estimate_rigid_transform", "find_chessboard", "find_marker_candidates",
-    "load_rig", "locate_marker", "project_points", "ransac_rigid_transform", "read_rig_json",
-    "residuals", "rig_cameras", "rms_error", "triangulate_points",
+    # stereo rig and chessboard calibration
+    "Rectification", "RigConfig", "StereoCalibration", "StereoRig", "board_points",
+    "calibrate_stereo", "find_chessboard", "load_rig",
+    # rigid transforms
+    "check_spread", "estimate_rigid_transform", "ransac_rigid_transform", "residuals",
+    "rms_error",
+    # marker
+    "MarkerCandidate", "MarkerObservation", "RigCameras", "detect_marker",
+    "find_marker_candidates", "locate_marker", "project_points", "read_rig_json",
+    "rig_cameras", "triangulate_points",
+    # tracker-camera calibration
+    "ErrorCurve", "MarkerSession", "Pairs", "SessionObservations", "TrackerCameraCalibration",
+    "calibrate_tracker_camera", "calibration_summary", "draw_disc", "fingertip_overlay",
+    "format_pairs_csv", "load_session", "observe_session", "overlay_points", "pixels_of",
+    "plot_error_vs_n", "random_workspace_points", "read_pairs_csv", "render_marker_pair",
+    "reprojection_error_vs_n", "reprojection_errors", "synthetic_rig", "transform_error",
+    "write_pairs_csv", "write_png", "write_synthetic_session",
 ]
