@@ -143,6 +143,11 @@ class StereoRig:
     alpha : float
         Free scaling of the rectification (``cv2.stereoRectify``): 0 keeps only valid
         pixels, 1 keeps every source pixel.
+
+    Notes
+    -----
+    The rectification and remap tables are computed once and cached: treat a rig as
+    immutable and make changed ones with :meth:`with_vergence` or ``dataclasses.replace``.
     """
 
     image_size: tuple[int, int]

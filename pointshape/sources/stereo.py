@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DEFAULT_BLOCK_SIZE", "cloud_from_disparity", "compute_disparity", "depth_from_disparity",
     "disparity_errors", "fill_disparity_holes", "horopter_disparity", "horopter_mask",
-    "points_from_disparity", "segment_image", "stereobm_reference",
+    "num_disparities_for", "points_from_disparity", "segment_image", "stereobm_reference",
 ]
 
 Method = Literal["sgbm", "bm"]
@@ -282,6 +282,25 @@ def compute_disparity(
         # unknown pixels take part with their filled values (not as zeros), then stay unknown
         full = cv2.medianBlur(np.nan_to_num(full, nan=0.0).astype(np.float32), median_size)
     return np.where(ok, full, np.nan).astype(np.float32)
+
+
+def num_disparities_for(rig: StereoRig, min_depth_m: float) -> int:
+    """Smallest valid ``num_disparities`` (a multiple of 16) that reaches ``min_depth_m``.
+
+    Parameters
+    ----------
+    rig : StereoRig
+    min_depth_m : float
+        Nearest depth to match, metres (rectified left frame).
+
+    Returns
+    -------
+    num_disparities : int
+    """
+    if not (math.isfinite(min_depth_m) and min_depth_m > 0):
+        raise InputError(f"min_depth_m must be a positive number of metres, got {min_depth_m}")
+    d_max = float(rig.disparity_at_depth(min_depth_m))
+    return max(16, int(math.ceil((d_max + 1.0) / 16.0)) * 16)
 
 
 def stereobm_reference(left: np.ndarray, right: np.ndarray, num_disparities: int = 64

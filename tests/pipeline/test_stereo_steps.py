@@ -67,12 +67,13 @@ def _pair_folder(tmp_path, size=(64, 48), rig_size=None):
 
 def test_read_stereo_to_cloud_in_world(tmp_path):
     folder = _pair_folder(tmp_path)
-    steps = [{"op": "read_stereo", "rectify": False}, {"op": "disparity", "num_disparities": 16},
+    steps = [{"op": "read_stereo", "rectify": False}, {"op": "disparity", "nearest_m": 1.0},
              {"op": "horopter"}, {"op": "stereo_cloud", "output": "s", "horopter_only": True},
              {"op": "export_image", "image": "horopter_mask"}]
     report = run_pipeline(_pipeline(steps, folder), tmp_path / "out")
     res = report.result["stereo"]
     assert res["disparity"]["median_px"] == pytest.approx(8, abs=0.5)
+    assert res["disparity"]["num_disparities"] == 16  # f B / 1 m = 10 px
     # 8 px at f = 100 px, B = 0.1 m: 1.25 m, nearer than the fixation at 1.5 m: kept
     assert res["horopter"]["kept_fraction"] > 0.8
     assert res["cloud"]["n_points"] > 0.7 * 64 * 48

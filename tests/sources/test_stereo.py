@@ -23,6 +23,7 @@ from pointshape.sources.stereo import (
     fill_disparity_holes,
     horopter_disparity,
     horopter_mask,
+    num_disparities_for,
     points_from_disparity,
     segment_image,
     stereobm_reference,
@@ -162,6 +163,15 @@ def test_motorcycle_beats_stereobm():
     ours, peer = _middlebury_scores(left[..., ::-1], right[..., ::-1], gt)
     assert ours["bad1_all"] < peer["bad1_all"]
     assert ours["bad1_all"] < MAX_BAD1  # measured 0.094 (StereoBM: 0.336)
+
+
+def test_num_disparities_for():
+    rig = rig_for(640, 480)
+    assert num_disparities_for(rig, 1.0) == 64  # f B / Z = 50 px, + 1, up to 16s
+    assert num_disparities_for(rig, 0.5) == 112  # 100 px
+    assert num_disparities_for(rig, 100.0) == 16
+    with pytest.raises(InputError, match="min_depth_m"):
+        num_disparities_for(rig, 0.0)
 
 
 # --- depth and points -----------------------------------------------------------------------

@@ -123,7 +123,8 @@ class ReadStereoParams(StepParams):
     rectify: bool = Field(True, description="undistort and rectify with the rig (false: the "
                                             "images are rectified already)")
     vergence_deg: float | None = Field(None, gt=-90, lt=90,
-                                       description="turn the cameras to this vergence first")
+                                       description="vergence the images were taken at, when "
+                                       "the rig file holds another (StereoRig.with_vergence)")
 
 
 @register_step(ReadStereoParams)
@@ -163,6 +164,8 @@ class DisparityParams(StepParams):
     op: Literal["disparity"] = "disparity"
     method: Literal["sgbm", "bm"] = "sgbm"
     num_disparities: int = Field(64, ge=16, le=1024, multiple_of=16)
+    nearest_m: float | None = Field(None, gt=0, description="derive num_disparities from the "
+                                    "rig so that depths down to this are matched")
     block_size: int | None = Field(None, ge=1, le=255)
     min_disparity: int = Field(0, ge=-1024, le=1024)
     lr_max_diff: int | None = Field(1, ge=0, le=1000)
@@ -177,17 +180,21 @@ class DisparityParams(StepParams):
 
 @register_step(DisparityParams)
 def disparity(ctx: RunContext, p: DisparityParams) -> None:
-    from pointshape.sources.stereo import compute_disparity
+    from pointshape.sources.stereo import compute_disparity, num_disparities_for
 
     left = _need(ctx, "left", "read_stereo")
     right = _need(ctx, "right", "read_stereo")
-    kwargs = p.model_dump(exclude={"op", "id", "method", "num_disparities", "block_size"})
-    d = compute_disparity(left, right, p.method, p.num_disparities, p.block_size, **kwargs)
+    nd = p.num_disparities
+    if p.nearest_m is not None:
+        nd = min(num_disparities_for(_need(ctx, "rig", "read_stereo"), p.nearest_m), 1024)
+    kwargs = p.model_dump(exclude={"op", "id", "method", "num_disparities", "block_size",
+                                   "nearest_m"})
+    d = compute_disparity(left, right, p.method, nd, p.block_size, **kwargs)
     state = stereo_state(ctx)
     state.disparity, state.mask = d, None
     known = np.isfinite(d)
     ctx.result.setdefault("stereo", {})["disparity"] = {
-        "method": p.method, "num_disparities": p.num_disparities,
+        "method": p.method, "num_disparities": nd,
         "coverage": float(known.mean()),
         "median_px": float(np.median(d[known])) if known.any() else None,
     }
