@@ -243,3 +243,15 @@ def test_config_errors(tmp_path, text, message):
     cfg.write_text(text)
     with pytest.raises((ConfigError, DataFormatError), match=message):
         load_rig(cfg)
+
+
+def test_same_vergence_convention_as_the_simulator():
+    """The stereo simulator's verged rig JSON equals StereoRig.with_vergence of its parallel
+    one (the contract between pointshape.sim.stereo and this module)."""
+    sim = pytest.importorskip("pointshape.sim.stereo")
+    parallel = StereoRig.from_dict(sim.make_rig(vergence_deg=0.0).to_dict())
+    verged = StereoRig.from_dict(sim.make_rig(vergence_deg=7.7).to_dict())
+    ours = parallel.with_vergence(7.7)
+    for key in ("R", "T", "camera_left2world"):
+        np.testing.assert_allclose(getattr(ours, key), getattr(verged, key), atol=1e-9)
+    assert ours.fixation_distance == pytest.approx(verged.fixation_distance)
