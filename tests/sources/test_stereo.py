@@ -396,3 +396,47 @@ def test_verged_pair_end_to_end():
     world = points_of(cloud_from_disparity(d, rig, mask=known, frame="world"))
     np.testing.assert_allclose(world, pts @ rig.camera_left2world[:3, :3].T
                                + rig.camera_left2world[:3, 3], atol=1e-9)
+
+
+def test_horopter_on_verged_scene():
+    """A near board (0.5 m) before a wall (1.2 m), verged cameras fixating at 0.75 m: the
+    horopter keeps the board and drops the wall."""
+    w, h = 640, 480
+    zf = 0.75
+    rig = rig_for(w, h).with_vergence(2 * math.degrees(math.atan(B_M / 2 / zf)))
+    assert rig.fixation_distance == pytest.approx(zf)
+
+    def warp(tex: np.ndarray, corners: np.ndarray, side: str) -> np.ndarray:
+        if side == "left":
+            rvec, tvec = np.zeros(3), np.zeros(3)
+        else:
+            rvec, tvec = cv2.Rodrigues(rig.R)[0].ravel(), rig.T
+        uv, _ = cv2.projectPoints(corners, rvec, tvec, rig.K_left, rig.dist_left)
+        th, tw = tex.shape[:2]
+        src = np.float32([[0, 0], [tw - 1, 0], [tw - 1, th - 1], [0, th - 1]])
+        H = cv2.getPerspectiveTransform(src, uv.reshape(-1, 2).astype(np.float32))
+        return cv2.warpPerspective(tex, H, (w, h), flags=cv2.INTER_LINEAR)
+
+    def plane(x0, x1, y0, y1, z):
+        return np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], float)
+
+    wall = plane(-0.8, 0.9, -0.6, 0.6, 1.2)
+    board = plane(-0.04, 0.16, -0.08, 0.08, 0.5)
+    wall_tex, board_tex = texture(600, 850, 4), texture(160, 200, 5)
+    ones = np.full((160, 200), 255, np.uint8)
+    views, truth = {}, None
+    for side in ("left", "right"):
+        img = warp(wall_tex, wall, side)
+        m = warp(ones, board, side) > 127
+        img[m] = warp(board_tex, board, side)[m]
+        views[side] = img
+        if side == "left":
+            truth = m
+    left, right = rig.rectify(views["left"], views["right"])
+    truth_r = rig.rectify(truth.astype(np.uint8) * 255, truth.astype(np.uint8) * 255)[0] > 127
+    d = compute_disparity(left, right, num_disparities=num_disparities_for(rig, 0.4))
+    mask = horopter_mask(d, rig)
+    iou = (mask & truth_r).sum() / (mask | truth_r).sum()
+    assert iou > 0.9, iou
+    seg = segment_image(left, mask)
+    assert (seg[~mask] == 0).all()
