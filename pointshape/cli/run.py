@@ -47,11 +47,14 @@ def run(
                           units=units.value if units else None, argv=sys.argv)
     n_prims = len(report.result.get("primitives", []))
     total = sum(report.step_seconds.values())
-    summary = f"{report.result.get('n_points', '?')} points"
+    parts = []
+    if "n_points" in report.result:
+        parts.append(f"{report.result['n_points']} points")
     if "n_outliers" in report.result:
-        summary += f", {report.result['n_outliers']} outliers"
+        parts.append(f"{report.result['n_outliers']} outliers")
     if "primitives" in report.result:
         kinds = ", ".join(p["type"] for p in report.result["primitives"]) or "none"
-        summary += f", {n_prims} primitives ({kinds})"
-    typer.echo(f"{pipe.name}: {summary} in {total:.2f} s")
+        parts.append(f"{n_prims} primitives ({kinds})")
+    parts.append(f"{len(report.step_seconds)} steps in {total:.2f} s")
+    typer.echo(f"{pipe.name}: {', '.join(parts)}")
     typer.echo(f"results in {report.out_dir}/ (result.json, manifest.json, renders and exports)")

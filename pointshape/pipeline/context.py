@@ -53,6 +53,8 @@ class RunContext:
     #: Named triangle meshes for renders and exports: ``name -> (vertices (n, 3), triangles (m, 3), rgb)``.
     meshes: dict[str, tuple[Any, Any, tuple[float, float, float]]] = field(default_factory=dict)
     inputs: list[Path] = field(default_factory=list)
+    #: State of an area that is not a cloud or mesh (e.g. the stereo images), keyed by area.
+    state: dict[str, Any] = field(default_factory=dict)
     #: Label of the step now running (set by the runner, used in messages).
     step: str = ""
 

@@ -33,12 +33,8 @@ class StereoState:
 
 
 def stereo_state(ctx: RunContext) -> StereoState:
-    """The run's :class:`StereoState` (made on first use, stored as ``ctx.stereo``)."""
-    state = getattr(ctx, "stereo", None)
-    if state is None:
-        state = StereoState()
-        ctx.stereo = state  # type: ignore[attr-defined]  # RunContext is a plain dataclass
-    return state
+    """The run's :class:`StereoState` (made on first use, stored as ``ctx.state["stereo"]``)."""
+    return ctx.state.setdefault("stereo", StereoState())
 
 
 def _need(ctx: RunContext, what: str, earlier: str) -> Any:
