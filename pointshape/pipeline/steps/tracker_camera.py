@@ -1,6 +1,7 @@
 """Tracker-camera calibration steps (paper V-B): markers -> Arun -> error against N -> overlay.
 
-The steps share their state through the run context: ``detect_markers`` puts a
+The steps share their state through the run context: ``detect_markers`` keeps the
+session's rig in ``ctx.state["tracker_camera"]["rig"]`` and puts a
 cloud (default ``markers``, frame ``camera_left``) of triangulated marker centres
 with the per-point attributes ``tracker`` (n, 3), ``uv_left`` (n, 2),
 ``uv_right`` (n, 2) and ``position`` (row of the session CSV);
@@ -10,7 +11,6 @@ with the per-point attributes ``tracker`` (n, 3), ``uv_left`` (n, 2),
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -28,18 +28,21 @@ def _section(ctx: RunContext) -> dict[str, Any]:
 
 
 def _rig(ctx: RunContext, rig: str | None):
-    """The rig named by a step, or the one ``detect_markers`` used."""
+    """The rig a step names, else the one ``detect_markers`` used, else the stereo steps' rig."""
     from pointshape.calibration.rig import load_rig
 
     if rig is not None:
         path = ctx.resolve(rig)
-    else:
-        used = _section(ctx).get("rig")
-        if used is None:
-            raise ConfigError(f"step {ctx.step}: no rig; set 'rig:' or run detect_markers first")
-        path = Path(used)
-    ctx.add_input(path)
-    return load_rig(path)
+        ctx.add_input(path)
+        return load_rig(path)
+    used = ctx.state.get("tracker_camera", {}).get("rig")
+    if used is not None:
+        return used
+    stereo = ctx.state.get("stereo")
+    if getattr(stereo, "rig", None) is not None:
+        return stereo.rig
+    raise ConfigError(f"step {ctx.step}: no stereo rig; set 'rig:' or run detect_markers (or "
+                      "read_stereo) first")
 
 
 def _pairs(ctx: RunContext, name: str):
@@ -94,6 +97,8 @@ def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
                                      uv_right=pairs.uv_right,
                                      position=obs.index.astype(np.int32)), "camera_left")
     write_pairs_csv(ctx.output(f"{p.pairs_name}.csv"), pairs)
+    ctx.state.setdefault("tracker_camera", {})["rig"] = session.rig
+    ctx.add_input(session.rig_path)
     ctx.result.setdefault("n_points", len(pairs))
     sec = _section(ctx)
     sec.update({
