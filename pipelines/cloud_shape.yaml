@@ -21,9 +21,11 @@ steps:
     k0: 20
     features: extended
     merge:
+      tol: 4.0                    # stereo depth noise varies over the scene
       min_fraction: 0.01          # small objects on a large table
       min_cylinder_coverage: 0.2  # one view sees a part of the turn only
       min_sphere_coverage: 0.1
+      reject_cones_deg: null      # a mug's base seen with the table looks flared
   - op: render
     name: primitives
     color_by: label

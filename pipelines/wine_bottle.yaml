@@ -17,6 +17,22 @@ steps:
     name: trace
     color_by: station
     views: [iso, front]
+  - id: shapes
+    op: retrieve_shapes         # MDL-GMM, mixture outliers, whole primitives, posterior, matching
+    k0: 20
+    features: extended
+  - op: render
+    name: primitives
+    color_by: label             # points by primitive (-1 grey: outliers, unexplained)
+    meshes: true
+    views: [iso, front]
+  - op: render
+    cloud: components
+    name: components
+    color_by: label             # points by GMM component
+    views: [iso]
+  - op: export_meshes
+    formats: [ply, obj]
   - op: export_cloud
     name: points
     formats: [ply, pcd]

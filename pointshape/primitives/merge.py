@@ -569,8 +569,15 @@ class PrimitiveMerger:
     @staticmethod
     def _assign(X: np.ndarray, inlier: np.ndarray, prims: list[Primitive], thr: float
                 ) -> np.ndarray:
-        """Nearest primitive (bounded surface) of each inlier point within ``thr``."""
-        dist = np.column_stack([np.abs(p.residuals(X)) for p in prims])
+        """Nearest primitive of each inlier point within ``thr``.
+
+        Distances are to the bounded surfaces, each extended by half its length (a
+        cylinder's height, a plane's sides) so that a primitive can grow along its
+        surface; :func:`_trim_extent` then cuts off what is not contiguous.
+        """
+        dist = np.column_stack([np.minimum(np.abs(p.residuals(X)),
+                                           np.abs(_extended(p, 3.0 * thr).residuals(X)))
+                                for p in prims])
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)
@@ -650,6 +657,17 @@ def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
     mask = np.zeros(len(t), dtype=bool)
     mask[order[starts[k]:ends[k]]] = True
     return mask
+
+
+def _extended(p: Primitive, min_margin: float, fraction: float = 0.5) -> Primitive:
+    """The primitive with its height or sides longer by ``fraction`` at each end (at least
+    ``min_margin``)."""
+    if p.type == "cylinder" and p.height is not None:
+        return replace(p, height=p.height * (1 + 2 * fraction) + 2 * min_margin)
+    if p.type == "plane" and p.extent is not None:
+        return replace(p, extent=tuple(e * (1 + 2 * fraction) + 2 * min_margin
+                                       for e in p.extent))
+    return p
 
 
 def _trim_extent(x: np.ndarray, p: Primitive, thr: float, gap_factor: float = 20.0

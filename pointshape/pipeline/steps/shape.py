@@ -64,6 +64,11 @@ def read_cloud(ctx: RunContext, p: ReadCloudParams) -> None:
     pcd = to_cloud(pts[keep], **{k: v[keep] for k, v in attrs.items()})
     if p.voxel_size is not None:
         pcd = pcd.voxel_down_sample(p.voxel_size)
+        # Open3D's parallel hash map returns the voxels in a varying order, and the
+        # mixture's start depends on point order: sort them for reproducible runs.
+        order = np.lexsort(points_of(pcd).T[::-1])
+        pcd = to_cloud(points_of(pcd)[order],
+                       **{k: v[order] for k, v in attributes_of(pcd).items()})
     ctx.put_cloud(p.output, pcd, p.frame)
     ctx.result["n_points_read"] = n_read
     ctx.result["n_points"] = n_points(pcd)
@@ -99,6 +104,9 @@ class MergeRules(BaseModel):
     min_fraction: float = Field(0.06, ge=0, lt=1)
     min_sphere_coverage: float = Field(0.2, ge=0, lt=1)
     min_cylinder_coverage: float = Field(0.3, ge=0, lt=1)
+    reject_cones_deg: float | None = Field(
+        10.0, gt=0, le=90, description="no primitive where a cone of this half-angle fits "
+                                       "clearly better (a bottle's shoulder); null: off")
     n_neighbors: int = Field(8, ge=1, le=100)
     min_shared: int = Field(3, ge=1, le=10_000)
     max_fit_points: int = Field(300, ge=20, le=1_000_000)

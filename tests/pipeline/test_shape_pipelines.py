@@ -1,0 +1,150 @@
+"""The shape pipelines end to end: wine_bottle.yaml, tactile_shape.yaml, cloud_shape.yaml.
+
+The retrieval is checked on render-free copies of the shipped pipelines (same steps, same
+folder, so relative paths resolve the same); one test runs a whole pipeline with its
+renders when offscreen rendering works here.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pointshape.errors import ConfigError, DataFormatError
+from pointshape.pipeline import run_pipeline
+from pointshape.pipeline.config import load_pipeline, parse_pipeline
+from pointshape.pipeline.yamlio import load_mapping
+
+ROOT = Path(__file__).resolve().parents[2]
+PIPELINES = ROOT / "pipelines"
+DATASETS = ROOT / "datasets"
+
+
+def _angle_deg(a, b) -> float:
+    c = abs(float(np.dot(a, b)) / np.linalg.norm(a) / np.linalg.norm(b))
+    return float(np.degrees(np.arccos(min(c, 1.0))))
+
+
+def without_renders(name: str, **header):
+    """The shipped pipeline minus its render steps, parsed as if it sat in pipelines/."""
+    data, lines = load_mapping(PIPELINES / name)
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    data.update(header)
+    return parse_pipeline(data, PIPELINES / name, lines)
+
+
+def test_wine_bottle_pipeline(tmp_path):
+    report = run_pipeline(without_renders("wine_bottle.yaml"), tmp_path / "run")
+    out = report.out_dir
+    result = json.loads((out / "result.json").read_text())
+    truth = json.loads((DATASETS / "wine_bottle" / "truth.json").read_text())
+    t = {p["name"]: p for p in truth["primitives"]}
+    prims = result["primitives"]
+    assert [p["type"] for p in prims] == ["cylinder", "cylinder"]
+    body, neck = sorted(prims, key=lambda p: -p["radius"])
+    assert abs(body["radius"] - t["body"]["radius"]) < 1.5e-3
+    assert abs(neck["radius"] - t["neck"]["radius"]) < 1.5e-3
+    assert _angle_deg(body["axis"], t["body"]["axis"]) < 2
+    assert _angle_deg(neck["axis"], t["neck"]["axis"]) < 2
+    # outliers: the statistical filter's and the mixture's, counted together
+    removed = result["filters"][0]["removed"]
+    assert result["n_outliers"] == removed + result["retrieval"]["n_mixture_outliers"]
+    assert result["retrieval"]["n_mixture_outliers"] > 0
+    # meshes: one PLY and one OBJ per primitive, plus the combined file
+    names = {p.name for p in out.iterdir()}
+    for i, p in enumerate(prims):
+        assert {f"primitive_{i}_{p['type']}.ply", f"primitive_{i}_{p['type']}.obj"} <= names
+    assert {"primitives.ply", "primitives.obj", "points.ply", "manifest.json"} <= names
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert "primitives.obj" in manifest["outputs"]
+    # the exported cloud carries the per-point primitive label
+    import open3d as o3d
+
+    pcd = o3d.t.io.read_point_cloud(str(out / "points.ply"))
+    labels = pcd.point["label"].numpy().ravel()
+    assert set(np.unique(labels)) == {-1, 0, 1}
+
+
+def test_tactile_shape_is_neutral(tmp_path):
+    # no sensor offset: the fingernail sensors ride 6 mm above the skin, so radii grow by it
+    pipe = without_renders("tactile_shape.yaml")
+    report = run_pipeline(pipe, tmp_path / "run", input_path=DATASETS / "objects" / "tilted_can"
+                          / "recording.txt", units="cm")
+    (can,) = report.result["primitives"]
+    assert report.result["sensor_offset_m"] is None
+    assert can["type"] == "cylinder"
+    assert can["radius"] == pytest.approx(0.033 + 0.006, abs=1.5e-3)
+
+
+def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
+    report = run_pipeline(without_renders("cloud_shape.yaml"), tmp_path / "run")
+    prims = report.result["primitives"]
+    assert sorted(p["type"] for p in prims) == ["cylinder", "plane"]
+    table = next(p for p in prims if p["type"] == "plane")
+    mug = next(p for p in prims if p["type"] == "cylinder")
+    # PCL's tutorial plane: -0.0161854, 0.837724, 0.545855
+    assert _angle_deg(table["normal"], [-0.0161854, 0.837724, 0.545855]) < 1.0
+    # the mug stands on the table; PCL's RANSAC radius is 0.0396 m (ours is a little larger)
+    assert _angle_deg(mug["axis"], table["normal"]) < 5.0
+    assert 0.037 < mug["radius"] < 0.045
+    assert 0.07 < mug["height"] < 0.13
+    assert report.result["n_points_read"] == 209280
+    assert 3000 < report.result["n_points"] < 6000  # crop + 8 mm voxels
+
+
+def test_read_cloud_units_and_crop(tmp_path):
+    pts = np.random.default_rng(0).uniform(0, 100, (500, 3))  # centimetres
+    (tmp_path / "in").mkdir()
+    np.savetxt(tmp_path / "in" / "scan.xyz", pts)
+    data = {"name": "t", "steps": [
+        {"op": "read_cloud", "units": "cm", "crop_max": [0.5, 2.0, 2.0], "voxel_size": 0.02},
+        {"op": "export_cloud", "formats": ["xyz"]}]}
+    pipe = parse_pipeline(data, tmp_path / "t.yaml")
+    report = run_pipeline(pipe, tmp_path / "run", input_path=tmp_path / "in" / "scan.xyz")
+    out = np.loadtxt(report.out_dir / "points.xyz")
+    assert out[:, 0].max() <= 0.5 and out.max() <= 1.0 and out.min() >= 0.0
+    assert report.result["n_points_read"] == 500
+    assert report.result["n_points"] == len(out) < 500
+
+
+def test_bad_input_and_config(tmp_path):
+    with pytest.raises(ConfigError, match="bogus"):
+        load_pipeline(PIPELINES / "cloud_shape.yaml", ["shapes.merge.bogus=1"])
+    with pytest.raises(ConfigError, match="tol"):
+        load_pipeline(PIPELINES / "wine_bottle.yaml", ["shapes.merge.tol=-1"])
+    pipe = without_renders("cloud_shape.yaml")
+    (tmp_path / "in").mkdir()
+    with pytest.raises(DataFormatError, match="file not found"):
+        run_pipeline(pipe, tmp_path / "a", input_path=tmp_path / "in" / "missing.pcd")
+    np.savetxt(tmp_path / "in" / "far.xyz", np.full((50, 3), 5.0))
+    with pytest.raises(DataFormatError, match="no point inside the crop box"):
+        run_pipeline(pipe, tmp_path / "b", input_path=tmp_path / "in" / "far.xyz")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_cli_reports_bad_config_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "pointshape", "run", str(PIPELINES / "wine_bottle.yaml"),
+         "--out", str(tmp_path / "x"), "--set", "shapes.merge.min_fraction=2"],
+        capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "min_fraction" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_full_wine_bottle_run_with_renders(tmp_path):
+    from pointshape.render import probe
+
+    ok, reason = probe()
+    if not ok:
+        pytest.skip(f"offscreen rendering unavailable: {reason}")
+    report = run_pipeline(load_pipeline(PIPELINES / "wine_bottle.yaml"), tmp_path / "run")
+    names = {p.name for p in report.out_dir.iterdir()}
+    assert {"primitives_iso.png", "primitives_front.png", "components.png"} <= names
+    renders = {r["file"]: r for r in report.result["renders"]}
+    assert renders["primitives_iso.png"]["n_meshes"] == 2
