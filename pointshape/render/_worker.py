@@ -124,6 +124,9 @@ class _Renderer:
                                                                                   (n, 1))
             mesh.vertex_colors = o3d.utility.Vector3dVector(vc)
             mat.shader = "defaultUnlit"
+            # Without UVs Open3D leaves that vertex attribute undefined, and lavapipe then
+            # takes tens of seconds (or hangs) on some meshes: give every corner (0, 0).
+            mesh.triangle_uvs = o3d.utility.Vector2dVector(np.zeros((3 * len(g["triangles"]), 2)))
             if g["texture"] is not None:
                 mesh.vertex_colors = o3d.utility.Vector3dVector(np.ones((n, 3)))
                 mesh.triangle_uvs = o3d.utility.Vector2dVector(g["uvs"])
@@ -132,6 +135,7 @@ class _Renderer:
             return mesh, mat, False
         mesh.compute_vertex_normals()
         mesh.vertex_colors = o3d.utility.Vector3dVector(np.ones((n, 3)))
+        mesh.triangle_uvs = o3d.utility.Vector2dVector(np.zeros((3 * len(g["triangles"]), 2)))
         color = list(_srgb_encode(g["color"])) + [float(g["opacity"])]
         mat.base_color = color
         mat.base_roughness = 1.0
