@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from pointshape.errors import RenderError
-from pointshape.render import _worker
+from pointshape.render import _protocol
 
 INSTALL_HINT = ("install mesa-vulkan-drivers (apt-get install mesa-vulkan-drivers libvulkan1 "
                 "libegl1)")
@@ -112,7 +112,7 @@ class RenderWorker:
         proc = self._proc
         if proc is not None and proc.poll() is None:
             try:
-                _worker.send(proc.stdin, ("close", None))
+                _protocol.send(proc.stdin, ("close", None))
                 proc.stdin.close()
             except (OSError, ValueError):
                 pass
@@ -155,9 +155,9 @@ class RenderWorker:
         code = proc.wait(timeout=10) if proc is not None else None
         if code is not None and code < 0:
             try:
-                how = f"killed by {signal.Signals(-code).name}"
+                how = f"was killed by {signal.Signals(-code).name}"
             except ValueError:
-                how = f"killed by signal {-code}"
+                how = f"was killed by signal {-code}"
         else:
             how = f"exited with status {code}"
         tail = _stderr_tail(self._stderr) if self._stderr is not None else ""
@@ -191,8 +191,8 @@ class RenderWorker:
 
         self._timeout_used = timeout
         deadline = time.monotonic() + timeout
-        head = self._read_exact(_worker._HEADER.size, deadline, starting)
-        (n,) = _worker._HEADER.unpack(head)
+        head = self._read_exact(_protocol.HEADER.size, deadline, starting)
+        (n,) = _protocol.HEADER.unpack(head)
         return pickle.loads(self._read_exact(n, deadline, starting))
 
     def render(self, job: dict) -> list[tuple[Any, Any]]:
@@ -200,7 +200,7 @@ class RenderWorker:
         if not self.alive:
             self.start()
         try:
-            _worker.send(self._proc.stdin, ("render", job))
+            _protocol.send(self._proc.stdin, ("render", job))
         except (BrokenPipeError, OSError, ValueError):
             raise self._died(starting=False) from None
         kind, payload = self._reply(self.render_timeout)

@@ -27,37 +27,14 @@ driver), ``exit`` (exits with status 3), ``blank`` (the probe image comes back e
 from __future__ import annotations
 
 import os
-import pickle
-import struct
 import sys
-from typing import Any, BinaryIO
+from typing import Any
 
-FAIL_ENV = "POINTSHAPE_RENDER_FAIL"
-_HEADER = struct.Struct("<Q")
+from pointshape.render._protocol import FAIL_ENV, recv, send
 
 #: Sun intensity (lux) of the head light of lit meshes: a surface facing the camera then
 #: shows about its own colour (measured with Open3D 0.20 / Filament, post-processing off).
 _HEADLIGHT_LUX = 450_000.0
-
-
-def send(fh: BinaryIO, obj: Any) -> None:
-    """Write one message (length-prefixed pickle)."""
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    fh.write(_HEADER.pack(len(data)))
-    fh.write(data)
-    fh.flush()
-
-
-def recv(fh: BinaryIO) -> Any:
-    """Read one message; ``None`` at end of input."""
-    head = fh.read(_HEADER.size)
-    if len(head) < _HEADER.size:
-        return None
-    (n,) = _HEADER.unpack(head)
-    data = fh.read(n)
-    if len(data) < n:
-        return None
-    return pickle.loads(data)
 
 
 def _srgb_encode(c):
