@@ -59,20 +59,26 @@ def _canonical(v: np.ndarray) -> np.ndarray:
     return v
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (``np.cross`` has ~10 us of overhead per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def _basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors that make ``(e1, e2, d)`` a right-handed orthonormal frame."""
-    d = d / np.linalg.norm(d)
+    d = d / np.sqrt(d @ d)
     helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(helper, d)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(d, e1)
+    e1 = _cross(helper, d)
+    e1 /= np.sqrt(e1 @ e1)
+    return e1, _cross(d, e1)
 
 
 def _frame(e1: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Right-handed frame with columns ``[e1, e2, d]`` (``e1`` re-orthogonalised against ``d``)."""
     e1 = e1 - (e1 @ d) * d
-    e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, np.cross(d, e1), d])
+    e1 /= np.sqrt(e1 @ e1)
+    return np.column_stack([e1, _cross(d, e1), d])
 
 
 def _check_loss(loss: str, f_scale: float | None, solver: str = "scipy") -> None:
@@ -455,7 +461,8 @@ def fit_cylinder(
             raise InputError(f"axis0 must be a finite non-zero vector, got {a0.tolist()}")
         cands.append((a0 / np.linalg.norm(a0))[None])
     dirs = np.vstack(cands)
-    rms, centers, radii = _circle_scores(y, dirs)
+    # Scoring directions needs no more than ~128 points (an even subsample).
+    rms, centers, radii = _circle_scores(y[:: len(y) // 128 + 1], dirs)
     starts = list(np.argsort(rms)[:n_starts])
     if gate is not None and rms[starts[0]] > 3.0 * gate:  # hopeless even before refining
         return None
@@ -630,7 +637,7 @@ def fit_plane(
     # Re-centre for the standard errors: theta = 0 at the solution.
     f1 = e1 - (e1 @ n) * n
     f1 /= np.linalg.norm(f1)
-    f2 = np.cross(n, f1)
+    f2 = _cross(n, f1)
     theta_hat = np.array([0.0, 0.0, 0.0, half]) if two_sided else np.zeros(3)
     r, jac = _plane_residual_jac(faces, theta_hat, offset_point, n, f1, f2, bool(two_sided))
     cov = _covariance(jac, r, _irls_weights(r, loss, f), skip=solver == "fast")

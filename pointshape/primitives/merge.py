@@ -16,10 +16,12 @@ surface components.
 2. **Adjacency.** Two components are neighbours when at least ``min_shared``
    edges of the k-nearest-neighbour graph of the points join them.
 3. **Greedy agglomeration.** Neighbouring pairs are tried best first (by how well
-   either part's models already explain the union). A merge is accepted when one
-   shape, fitted to the union, fits the union *and each part* at the noise level;
-   the union's shape is chosen by BIC, ``n log(mean r^2) + p log n``. Rejections are
-   remembered until one side changes; the loop ends when no pair is accepted.
+   either part's models already explain the other part; a pair is rejected without a
+   fit when a well-determined curved group's model does not explain the other part at
+   all). A merge is accepted when one shape, fitted to the union, fits the union *and
+   each part* at the noise level; the union's shape is chosen by BIC,
+   ``n log(scale^2) + p log n``. Rejections are remembered until one side has grown by
+   half; the loop ends when no pair is accepted.
 4. **Primitives.** A group becomes a primitive when its best shape (by BIC) fits at
    the noise level, it holds at least ``min_points`` points and ``min_fraction`` of
    the inliers, and, for spheres and cylinders, its points go round enough of the
@@ -65,8 +67,12 @@ _MAD = 1.4826
 def robust_scale(r: np.ndarray) -> float:
     """``1.4826 median |r|``: the standard deviation of zero-mean Gaussian residuals,
     insensitive to a minority of outliers."""
-    r = np.asarray(r, dtype=np.float64)
-    return float(_MAD * np.median(np.abs(r))) if r.size else float("inf")
+    a = np.abs(np.asarray(r, dtype=np.float64))
+    if not a.size:
+        return float("inf")
+    k = a.size // 2  # the median by partition (np.median costs ~4x more on small arrays)
+    part = np.partition(a, (k - 1, k) if a.size % 2 == 0 else k)
+    return float(_MAD * (0.5 * (part[k - 1] + part[k]) if a.size % 2 == 0 else part[k]))
 
 
 @dataclass
@@ -230,15 +236,17 @@ class PrimitiveMerger:
         order = [sh for sh in ("plane", "sphere", "cylinder") if sh in (shapes or self.shapes)]
         for shape in order:
             if shape == "cylinder" and lazy and any(
-                    f.scale <= 1.2 * self.noise_ for f in fits.values()):
+                    f.scale <= 1.5 * self.noise_ for f in fits.values()):
                 continue  # a plane or sphere fits at the noise: a cylinder cannot do better
             try:
                 if shape == "sphere":
                     prim = fit_sphere(sub, solver="fast", gate=gate)
                 elif shape == "cylinder":
+                    # with a part's axis as a hint, the search is only a safety net
                     prim = fit_cylinder(sub, axis0=axis_hints[0] if axis_hints else None,
-                                        n_starts=1, n_directions=self.n_directions,
-                                        solver="fast", gate=gate)
+                                        n_starts=1, solver="fast", gate=gate,
+                                        n_directions=(max(12, self.n_directions // 3)
+                                                      if axis_hints else self.n_directions))
                 else:
                     prim = fit_plane(sub, two_sided="auto", solver="fast", gate=gate,
                                      min_area=False)
@@ -249,7 +257,8 @@ class PrimitiveMerger:
             r = prim.residuals(sub)
             scale = robust_scale(r)
             keep = np.abs(r) <= max(3.0 * scale, self.point_tol * self.noise_)
-            if keep.mean() < 0.97 and keep.sum() >= 10:
+            promising = scale > 1.5 * self.noise_ and (gate is None or scale <= gate)
+            if promising and keep.mean() < 0.97 and keep.sum() >= 10:
                 # Heavy tails (a strip of a neighbouring surface, stray points): refit once
                 # on the points near the surface, so the model is the dominant surface's.
                 try:
@@ -262,6 +271,15 @@ class PrimitiveMerger:
             bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
             fits[shape] = _Fit(prim, scale, float(bic))
         return fits
+
+    def _confident(self, g: _Group, tau: float) -> bool:
+        """A group merged from at least 3 components, or of at least 300 points, whose best
+        model is a sphere or cylinder fitting it at the noise level: that model extrapolates
+        to its surface. (Not a one-faced plane: the other face of a board is no part of it
+        but merges with it into a slab.)"""
+        best = g.best
+        return ((len(g.components) >= 3 or len(g.index) >= 300) and best is not None
+                and best.prim.type != "plane" and best.scale <= tau)
 
     @staticmethod
     def _axis_hints(*groups: _Group) -> list[np.ndarray]:
@@ -351,7 +369,14 @@ class PrimitiveMerger:
                     proxy[key] = _transfer_scale(X, groups[key[0]], groups[key[1]])
                 order.append((proxy[key], key))
             merged_pair = None
-            for _, (a, b) in sorted(order):
+            for px, (a, b) in sorted(order):
+                big, small = sorted((groups[a], groups[b]), key=lambda g: -len(g.index))
+                if (px > 5.0 * tau and self._confident(big, tau)
+                        and _one_way_scale(X, big, small) > 5.0 * tau):
+                    # a well-determined primitive whose model does not explain the other
+                    # part at all (a bottle's body and a patch of its shoulder): no fit
+                    rejected[(a, b)] = (len(groups[a].index), len(groups[b].index))
+                    continue
                 self.n_evaluations_ += 1
                 ev = self._evaluate(X, groups[a], groups[b], tau)
                 if ev is None:
@@ -634,16 +659,22 @@ def _quadric_scale(x: np.ndarray) -> float:
     return robust_scale(w - a @ sol)
 
 
-def _transfer_scale(X: np.ndarray, ga: _Group, gb: _Group) -> float:
-    """Smallest robust scale of the union's points under any model fitted to one part."""
-    index = np.r_[ga.index, gb.index]
-    if len(index) > 200:  # a proxy only: an even subsample is enough
-        index = index[:: len(index) // 200 + 1]
+def _transfer_scale(X: np.ndarray, ga: _Group, gb: _Group, n_max: int = 150) -> float:
+    """How well one part's models explain the *other* part: the smallest robust scale of
+    one group's points under any model fitted to the other group."""
     best = np.inf
-    for g in (ga, gb):
-        for f in g.fits.values():
-            best = min(best, robust_scale(f.prim.residuals(X[index])))
+    for src, dst in ((ga, gb), (gb, ga)):
+        idx = dst.index if len(dst.index) <= n_max else dst.index[:: len(dst.index) // n_max + 1]
+        for f in src.fits.values():
+            best = min(best, robust_scale(f.prim.residuals(X[idx])))
     return best
+
+
+def _one_way_scale(X: np.ndarray, src: _Group, dst: _Group, n_max: int = 150) -> float:
+    """Smallest robust scale of ``dst``'s points under ``src``'s models."""
+    idx = dst.index if len(dst.index) <= n_max else dst.index[:: len(dst.index) // n_max + 1]
+    return min((robust_scale(f.prim.residuals(X[idx])) for f in src.fits.values()),
+               default=np.inf)
 
 
 def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
