@@ -876,7 +876,7 @@ def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str
 
     truth = {
         "scene": cfg.name, "description": cfg.description, "seed": cfg.seed,
-        "object": {"name": obj.name, "file": str(obj_path),
+        "object": {"name": obj.name, "file": cfg.object, "relative_to": str(scene_path),
                    "primitives": [p.truth() for p in obj.primitives]},
         "table": cfg.table.model_dump(mode="json"),
         "wall": None if cfg.wall is None else cfg.wall.model_dump(mode="json"),
@@ -960,5 +960,7 @@ def _readme(cfg: SceneConfig, summary: dict[str, Any], command: str) -> str:
             f"{list(cal.marker_offset_m)} m from the point the tracker reports.",
         ]
     lines += ["", "`truth.json` holds the object's primitives (world frame), table, wall, rig "
-              "and the numbers above.", ""]
+              "and the numbers above.", "",
+              "Licence: made by pointshape's simulator, under the project's licence "
+              "(BSD-3-Clause); no third-party data.", ""]
     return "\n".join(lines)
