@@ -186,7 +186,7 @@ def write_png(path: str | Path, rgb: np.ndarray, compression: int = 6) -> Path:
     return atomic_write_bytes(path, buf.tobytes())
 
 
-def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill):
+def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill, trim):
     width, height = check_image_size(width, height)
     geoms = _geometries(clouds, meshes)
     if isinstance(view, PinholeCamera):
@@ -194,7 +194,7 @@ def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill):
     elif isinstance(view, Mapping):
         cam = camera_from_mapping(view, width, height)
     elif isinstance(view, str):
-        cam = frame_view(_framing_points(geoms), view, width, height, fov_deg, fill)
+        cam = frame_view(_framing_points(geoms), view, width, height, fov_deg, fill, trim)
     else:
         raise InputError(f"view must be 'iso', 'front', 'top' or a camera mapping, got {view!r}")
     if (cam.width, cam.height) != (width, height):
@@ -207,7 +207,8 @@ def render_scene(path_png: str | Path | None, clouds: Sequence[Mapping[str, Any]
                  meshes: Sequence[Any] = (), width: int = 1280, height: int = 960,
                  view: str | Mapping[str, Any] | PinholeCamera = "iso",
                  background: Sequence[float] = (1.0, 1.0, 1.0), *, fov_deg: float = 30.0,
-                 fill: float = 0.85, worker: RenderWorker | None = None) -> np.ndarray:
+                 fill: float = 0.85, trim: float = 0.01,
+                 worker: RenderWorker | None = None) -> np.ndarray:
     """Render clouds and meshes offscreen into a PNG.
 
     Parameters
@@ -229,6 +230,9 @@ def render_scene(path_png: str | Path | None, clouds: Sequence[Mapping[str, Any]
         Background colour in [0, 1] (default white).
     fov_deg, fill : float
         Vertical field of view and frame fill of the named views.
+    trim : float
+        Fraction of the points, farthest from their median, that the named views leave out
+        of the framing (they are still drawn): outliers do not shrink the object.
     worker : RenderWorker, optional
         Worker to render on (default: the process-wide one).
 
@@ -245,7 +249,8 @@ def render_scene(path_png: str | Path | None, clouds: Sequence[Mapping[str, Any]
     """
     return render_scenes([{"path_png": path_png, "clouds": clouds, "meshes": meshes,
                            "width": width, "height": height, "view": view,
-                           "background": background, "fov_deg": fov_deg, "fill": fill}],
+                           "background": background, "fov_deg": fov_deg, "fill": fill,
+                           "trim": trim}],
                          worker=worker)[0]
 
 
@@ -264,7 +269,7 @@ def render_scenes(scenes: Sequence[Mapping[str, Any]],
     images : list of ndarray, shape (height, width, 3), uint8
     """
     allowed = {"path_png", "clouds", "meshes", "width", "height", "view", "background",
-               "fov_deg", "fill"}
+               "fov_deg", "fill", "trim"}
     jobs, paths = [], []
     for i, sc in enumerate(scenes):
         unknown = set(sc) - allowed
@@ -273,7 +278,8 @@ def render_scenes(scenes: Sequence[Mapping[str, Any]],
         jobs.append(_scene_job(sc.get("clouds", ()), sc.get("meshes", ()),
                                sc.get("width", 1280), sc.get("height", 960),
                                sc.get("view", "iso"), sc.get("background", (1.0, 1.0, 1.0)),
-                               sc.get("fov_deg", 30.0), sc.get("fill", 0.85)))
+                               sc.get("fov_deg", 30.0), sc.get("fill", 0.85),
+                               sc.get("trim", 0.01)))
         p = sc.get("path_png")
         if p is not None and Path(p).suffix.lower() != ".png":
             raise InputError(f"scenes[{i}]: render output {p} must end in .png")

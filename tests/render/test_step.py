@@ -66,7 +66,7 @@ def test_render_step_unavailable_renderer(broken_renderer, tmp_path):
 
 @pytest.mark.parametrize("bad", [{"views": []}, {"views": ["iso", "iso"]}, {"views": ["side"]},
                                  {"width": 10}, {"color_by": "rainbow"}, {"colour_by": "label"},
-                                 {"name": "a/b"}, {"point_size": 0}])
+                                 {"name": "a/b"}, {"point_size": 0}, {"frame_trim": 0.5}])
 def test_render_params_reject(bad):
     with pytest.raises(ValidationError):
         RenderParams(**bad)

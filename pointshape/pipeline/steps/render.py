@@ -29,6 +29,8 @@ class RenderParams(StepParams):
     width: int = Field(1280, ge=64, le=4096)
     height: int = Field(960, ge=64, le=4096)
     point_size: float = Field(4.0, ge=0.5, le=32)
+    frame_trim: float = Field(0.01, ge=0, lt=0.5, description="fraction of far points the "
+                              "camera framing ignores (they are still drawn)")
 
     @field_validator("views")
     @classmethod
@@ -61,7 +63,7 @@ def render(ctx: RunContext, p: RenderParams) -> None:
     clouds = [{"points": pts, "colors": colors, "point_size": p.point_size}]
     files = [f"{p.name}.png"] if len(p.views) == 1 else [f"{p.name}_{v}.png" for v in p.views]
     scenes = [{"path_png": ctx.output(f), "clouds": clouds, "meshes": meshes,
-               "width": p.width, "height": p.height, "view": v}
+               "width": p.width, "height": p.height, "view": v, "trim": p.frame_trim}
               for f, v in zip(files, p.views, strict=True)]
     try:
         render_scenes(scenes)
