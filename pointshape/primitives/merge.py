@@ -22,18 +22,22 @@ surface components.
    each part* at the noise level; the union's shape is chosen by BIC,
    ``n log(scale^2) + p log n``. Rejections are remembered until one side has grown by
    half; the loop ends when no pair is accepted.
-4. **Primitives.** A group becomes a primitive when its best shape (by BIC) fits at
-   the noise level, it holds at least ``min_points`` points and ``min_fraction`` of
-   the inliers, and, for spheres and cylinders, its points go round enough of the
-   surface (``min_sphere_coverage``, ``min_cylinder_coverage``): a patch of a
-   surface no primitive explains (a bottle's conical shoulder) is fitted well by a
-   small sphere, cylinder or plane, but covers little of it.
-5. **Refinement.** Every inlier is assigned to the primitive whose bounded surface
-   is nearest, if within ``point_tol * noise_``; the extent of each primitive is
-   trimmed at gaps (so an approach path crossing the surface far away does not
-   stretch it); each primitive is refitted by robust geometric least squares on its
-   own points; this is repeated ``n_refine`` times. Primitives left with too few
-   points are dropped.
+4. **Primitives.** Each group takes the best shape by BIC that fits it at the noise
+   level and, for spheres and cylinders, whose surface its points go round enough of
+   (``min_sphere_coverage``, ``min_cylinder_coverage``); it must hold at least
+   ``min_points`` points and ``min_fraction`` of the inliers. A group that a cone
+   fits clearly better (BIC lower by 10, half-angle at least ``reject_cones_deg``)
+   is no primitive: a bottle's conical shoulder, whose patches a small sphere,
+   cylinder or plane fits almost at the noise level.
+5. **Refinement.** Every inlier is assigned to the primitive whose surface is
+   nearest, if within ``point_tol * noise_`` (distances to the bounded surfaces,
+   extended by half their length so that a primitive can grow along its surface);
+   the extent of each primitive is then trimmed at gaps (an approach path crossing
+   the surface's extension far away does not stretch it); a small primitive that a
+   larger one, refitted to both, explains too is dropped (a strip of a board's rim);
+   each primitive is refitted by geometric least squares on its own points (plain,
+   then the robust ``loss`` in the last of ``n_refine`` rounds). Primitives left
+   with too few points are dropped.
 
 The paper's result comes out this way: the wine bottle's body and neck are two
 cylinders; the shoulder's points are absorbed by them near the joins or left

@@ -131,6 +131,7 @@ class RetrieveShapesParams(StepParams):
 @register_step(RetrieveShapesParams)
 def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
     from pointshape.cloud import attributes_of, points_of, to_cloud
+    from pointshape.errors import InputError
     from pointshape.primitives.meshes import TYPE_COLORS, primitive_mesh
     from pointshape.primitives.retrieval import retrieve_shapes as retrieve
 
@@ -139,9 +140,12 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
     pts = points_of(pcd)
     rules = p.outliers.model_dump()
     outliers = rules.pop("enabled") and rules
-    res = retrieve(pts, k0=p.k0, features=p.features, outliers=outliers,
-                   merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
-                   random_state=ctx.seed)
+    try:
+        res = retrieve(pts, k0=p.k0, features=p.features, outliers=outliers,
+                       merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
+                       random_state=ctx.seed)
+    except InputError as exc:
+        raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
     attrs = {k: v for k, v in attributes_of(pcd).items() if k != "label"}
     ctx.put_cloud(p.cloud, to_cloud(pts, **attrs, label=res.labels_.astype("int32")), frame)
     if p.components_cloud:
