@@ -510,23 +510,64 @@ def test_shipped_pipeline_is_valid():
                                              "tracker_camera_error_vs_n"]
 
 
-# --- the shipped simulated session (datasets/wine_bottle/stereo) ---------------------------
+# --- the shipped simulated session (datasets/wine_bottle/stereo): the main Done-when test ---
 
 
-@pytest.mark.skipif(not SHIPPED_SESSION.is_dir(), reason="shipped session not yet in datasets/")
-def test_done_when_on_the_shipped_session():
+@pytest.fixture(scope="module")
+def shipped():
+    if not SHIPPED_SESSION.is_dir():
+        pytest.skip("datasets/wine_bottle/stereo/calibration is missing")
     session = load_session(SHIPPED_SESSION)
-    obs = observe_session(session)
+    return session, observe_session(session)
+
+
+def test_done_when_on_the_shipped_session(shipped):
+    session, obs = shipped
     p = obs.pairs
-    assert len(p) >= 25
+    assert len(p) == len(session.left) >= 25 and not obs.skipped
+    # every marker found to a fraction of a pixel of its true projection
+    assert np.abs(p.uv_left - project_points(session.marker_truth, session.rig, "left")).max() < 0.5
     cal = calibrate_tracker_camera(p.tracker, p.camera)
     err = transform_error(cal.tracker2camera, session.tracker2camera_truth)
     assert err["translation_m"] < MAX_TRANSLATION_M
     assert err["rotation_deg"] < MAX_ROTATION_DEG
     curve = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                    n_repeats=20, random_state=0)
+                                    n_repeats=20, reference=session.tracker2camera_truth,
+                                    random_state=0)
     assert curve.at(25)["mean_px"] < MAX_REPROJECTION_PX_AT_25
-    assert curve.at(3)["mean_px"] > curve.at(25)["mean_px"]
+    # falls as in Fig. 12
+    assert curve.at(3)["mean_px"] > curve.at(8)["mean_px"] > curve.at(25)["mean_px"]
+    assert curve.at(3)["mean_px"] > 1.4 * curve.at(25)["mean_px"]
+    ranks = np.argsort(np.argsort(curve.mean_px))
+    assert np.corrcoef(np.arange(curve.n.size), ranks)[0, 1] < -0.9
+    assert curve.rotation_deg[0] > 3 * curve.rotation_deg[-1]
+
+
+def test_shipped_pipeline_runs(tmp_path):
+    from pointshape.pipeline import load_pipeline, run_pipeline
+
+    if not SHIPPED_SESSION.is_dir():
+        pytest.skip("datasets/wine_bottle/stereo/calibration is missing")
+    pipe = load_pipeline(ROOT / "pipelines" / "tracker_camera_calibration.yaml")
+    report = run_pipeline(pipe, tmp_path / "run")
+    tc = report.result["tracker_camera"]
+    assert tc["n_detected"] == 25 and tc["n_inliers"] == 25
+    assert tc["truth"]["translation_m"] < MAX_TRANSLATION_M
+    assert tc["truth"]["rotation_deg"] < MAX_ROTATION_DEG
+    assert tc["error_vs_n"]["n_25"]["mean_px"] < MAX_REPROJECTION_PX_AT_25
+    assert tc["error_vs_n"]["n_min"]["mean_px"] > tc["error_vs_n"]["n_25"]["mean_px"]
+    overlay = tc["overlay"]
+    assert overlay["thumb_points_drawn"] > 800 and overlay["index_points_drawn"] > 800
+    img = cv2.imread(str(tmp_path / "run" / "fingertips_overlay.png"))
+    red = (img[:, :, 2] > 200) & (img[:, :, 1] < 60) & (img[:, :, 0] < 60)
+    blue = (img[:, :, 0] > 200) & (img[:, :, 1] < 60) & (img[:, :, 2] < 60)
+    assert red.sum() > 500 and blue.sum() > 500
+    # the traces lie on the bottle (image columns ~325-415): 80% of the coloured pixels
+    _, xs = np.nonzero(red | blue)
+    assert np.percentile(xs, 10) > 300 and np.percentile(xs, 90) < 440
+    for name in ("result.json", "tracker_camera.json", "pairs.csv", "error_vs_n.csv",
+                 "error_vs_n.png", "fingertips_overlay.png"):
+        assert (tmp_path / "run" / name).is_file()
 
 
 def test_overlay_step_falls_back_to_the_rig_transform(tmp_path, session_dir):
