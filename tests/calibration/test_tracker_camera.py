@@ -593,3 +593,14 @@ def test_overlay_step_falls_back_to_the_rig_transform(tmp_path, session_dir):
     img = cv2.imread(str(out / "fingertips_overlay.png"))
     u, v = project_points(cam[:1], synthetic_rig(vergence_deg=6.0), "left")[0]
     assert tuple(img[int(round(v)), int(round(u))]) == INDEX_BGR
+
+
+def test_noise_free_shipped_pairs_give_the_exact_transform():
+    path = SHIPPED_SESSION / "pairs_truth.csv"
+    if not path.is_file():
+        pytest.skip("datasets/wine_bottle/stereo/calibration is missing")
+    pairs = read_pairs_csv(path)
+    session = load_session(SHIPPED_SESSION)
+    cal = calibrate_tracker_camera(pairs.tracker, pairs.camera)
+    np.testing.assert_allclose(cal.tracker2camera, session.tracker2camera_truth, atol=1e-7)
+    assert cal.rms_m < 1e-8
