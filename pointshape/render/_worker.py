@@ -107,7 +107,8 @@ class _Renderer:
             if g["texture"] is not None:
                 mesh.vertex_colors = o3d.utility.Vector3dVector(np.ones((n, 3)))
                 mesh.triangle_uvs = o3d.utility.Vector2dVector(g["uvs"])
-                tex = np.round(_srgb_encode(g["texture"] / 255.0) * 255.0).astype(np.uint8)
+                lut = np.round(_srgb_encode(np.arange(256) / 255.0) * 255.0).astype(np.uint8)
+                tex = lut[g["texture"]]
                 mat.albedo_img = o3d.geometry.Image(np.ascontiguousarray(tex))
             return mesh, mat, False
         mesh.compute_vertex_normals()
