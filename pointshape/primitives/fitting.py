@@ -49,6 +49,12 @@ def _rms(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(r * r)))
 
 
+def _robust(r: np.ndarray) -> float:
+    """``1.4826 median |r|``: a standard deviation that a minority of outliers cannot inflate
+    (the gates of trial fits use it: a component may hold a strip of another surface)."""
+    return float(1.4826 * np.median(np.abs(r)))
+
+
 def _canonical(v: np.ndarray) -> np.ndarray:
     """Unit vector with a canonical sign: z > 0, else x > 0, else y > 0."""
     v = np.asarray(v, dtype=np.float64)
@@ -279,8 +285,8 @@ def fit_sphere(
         Levenberg-Marquardt loop (plain loss only) for many small trial fits; it leaves the
         standard errors NaN.
     gate : float, optional
-        For trial fits: return ``None`` at once when the initial (algebraic) guess has an
-        RMS residual above ``gate`` metres.
+        For trial fits: return ``None`` at once when the initial (algebraic) guess has a
+        robust residual scale (1.4826 median absolute residual) above ``gate`` metres.
 
     Returns
     -------
@@ -299,7 +305,7 @@ def fit_sphere(
         c0, r0 = np.asarray(center0, dtype=np.float64).reshape(3), float(radius0)
     else:
         c0, r0 = _sphere_algebraic(x)
-    if gate is not None and _rms(np.linalg.norm(x - c0, axis=1) - r0) > gate:
+    if gate is not None and _robust(np.linalg.norm(x - c0, axis=1) - r0) > gate:
         return None
     theta, f = _solve(lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale,
                       solver=solver)
@@ -338,8 +344,9 @@ def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndar
 
     Returns
     -------
-    rms : ndarray, shape (D,)
-        Geometric RMS of the circle fit in each projection.
+    scale : ndarray, shape (D,)
+        Robust scale (1.4826 median absolute residual) of the circle fit in each
+        projection.
     centers : ndarray, shape (D, 3)
         Circle centres (points on the candidate axes), in the centred frame.
     radii : ndarray, shape (D,)
@@ -367,7 +374,8 @@ def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndar
     radii = np.sqrt(np.maximum(sol[:, 2] + cu * cu + cv * cv, 1e-24))
     du, dv = u - cu[:, None], v - cv[:, None]
     resid = np.sqrt(du * du + dv * dv) - radii[:, None]  # (np.hypot is 4x slower)
-    rms = np.sqrt(np.mean(resid * resid, axis=1))
+    k = resid.shape[1] // 2  # (upper) median by partition: cheaper than np.median
+    rms = 1.4826 * np.partition(np.abs(resid), k, axis=1)[:, k]
     centers = cu[:, None] * e1 + cv[:, None] * e2
     return rms, centers, radii
 
@@ -432,8 +440,8 @@ def fit_cylinder(
     solver : {"scipy", "fast"}
         As in :func:`fit_sphere`.
     gate : float, optional
-        For trial fits: return ``None`` when the best searched direction's circle fit has an
-        RMS above ``3 * gate``, or the refined fit's RMS exceeds ``gate`` metres.
+        For trial fits: return ``None`` when the best searched direction's circle fit has a
+        robust scale above ``3 * gate``, or the refined fit's exceeds ``gate`` metres.
 
     Returns
     -------
@@ -480,10 +488,10 @@ def fit_cylinder(
         r = fun(theta)[0]
         cost = float(np.sum(r * r))
         if best is None or cost < best[0]:
-            best = (cost, theta, p0, d0, e1, e2, f)
-    if gate is not None and np.sqrt(best[0] / len(x)) > gate:
+            best = (cost, theta, p0, d0, e1, e2, f, r)
+    if gate is not None and _robust(best[7]) > gate:
         return None
-    _, theta, p0, d0, e1, e2, f = best
+    _, theta, p0, d0, e1, e2, f, _ = best
     g = d0 + theta[0] * e1 + theta[1] * e2
     d = _canonical(g)
     p = p0 + theta[2] * e1 + theta[3] * e2
@@ -566,8 +574,8 @@ def fit_plane(
     solver : {"scipy", "fast"}
         As in :func:`fit_sphere`.
     gate : float, optional
-        For trial fits: return ``None`` when the (one- or two-faced) fit's RMS exceeds
-        ``gate`` metres.
+        For trial fits: return ``None`` when the (one- or two-faced) fit's robust residual
+        scale exceeds ``gate`` metres.
     min_area : bool
         Orient the extent rectangle as the minimum-area rectangle around the projected
         points (else along their principal axes: cheaper, for trial fits).
@@ -593,15 +601,16 @@ def fit_plane(
         one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False, solver=solver,
                         min_area=min_area)
         x = np.asarray(points, dtype=np.float64)
-        # Two faces only where the one-face fit is poor, each side of it is flat and both
-        # sides cover the same region (checked first: cheaper than the slab fit).
-        if (one.n_points >= 8 and (gate is None or one.rms > gate)
-                and _sides_flat(x, one) and _faces_overlap(x, one)):
+        # Two faces only where each side of the one-face fit is flat (far flatter than the
+        # whole) and both sides cover the same region (checked first: cheaper than a slab).
+        if one.n_points >= 8 and _sides_flat(x, one) and _faces_overlap(x, one):
             two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True, solver=solver,
                             min_area=min_area)
             if two.rms < 0.3 * one.rms and _faces_overlap(x, two):
                 one = two
-        return None if gate is not None and one.rms > gate else one
+        if gate is not None and _robust(one.residuals(x, bounded=False)) > gate:
+            return None
+        return one
     x, _ = _check_spread(points, 4 if two_sided else 3, "plane", need=2)
     c0 = x.mean(axis=0)
     _, _, vt = np.linalg.svd(x - c0, full_matrices=False)
@@ -642,7 +651,8 @@ def fit_plane(
     r, jac = _plane_residual_jac(faces, theta_hat, offset_point, n, f1, f2, bool(two_sided))
     cov = _covariance(jac, r, _irls_weights(r, loss, f), skip=solver == "fast")
     # Extent: the minimum-area rectangle around the points projected on the plane (its
-    # sides follow a traced board's edges, where principal axes of an uneven trace need not).
+    # sides follow a traced board's edges, where principal axes of an uneven trace need
+    # not), robust to a few stray points (the extreme 0.25 % on each side are left out).
     y = x - offset_point
     u, v = y @ f1, y @ f2
     angle = _min_area_angle(np.column_stack([u, v])) if min_area else 0.0
@@ -650,15 +660,18 @@ def fit_plane(
         c, sn = np.cos(angle), np.sin(angle)
         f1, f2 = c * f1 + sn * f2, -sn * f1 + c * f2
         u, v = y @ f1, y @ f2
-    w_rng, d_rng = float(np.ptp(u)), float(np.ptp(v))
+    (u0, u1), (v0, v1) = (_trimmed_range(u), _trimmed_range(v)) if min_area else (
+        (u.min(), u.max()), (v.min(), v.max()))
+    w_rng, d_rng = float(u1 - u0), float(v1 - v0)
     if d_rng > w_rng:  # first in-plane axis along the larger extent (frame stays right-handed)
-        f1, f2, u, v, w_rng, d_rng = f2, -f1, v, -u, d_rng, w_rng
-    center = offset_point + f1 * 0.5 * (u.max() + u.min()) + f2 * 0.5 * (v.max() + v.min())
+        f1, f2, w_rng, d_rng = f2, -f1, d_rng, w_rng
+        (u0, u1), (v0, v1) = (v0, v1), (-u1, -u0)
+    center = offset_point + f1 * 0.5 * (u0 + u1) + f2 * 0.5 * (v0 + v1)
     nc = _canonical(n)
     if nc @ n < 0:  # keep the frame right-handed after flipping the normal
         f2 = -f2
     frame = np.column_stack([f1, f2, nc])
-    if gate is not None and _rms(r) > gate:
+    if gate is not None and _robust(r) > gate:
         return None
     return Primitive(
         type="plane", center=center, normal=nc, extent=(w_rng, d_rng), thickness=2.0 * half,
@@ -671,22 +684,39 @@ def fit_plane(
     )
 
 
-def _min_area_angle(uv: np.ndarray) -> float:
-    """Rotation (radians) of the in-plane axes that gives the minimum-area bounding
-    rectangle of 2-D points (rotating calipers over the convex hull's edge directions)."""
-    from scipy.spatial import ConvexHull, QhullError
+_TRIM = 0.0025  # share of stray points left out at each side of a plane's extent
 
-    try:
-        hull = uv[ConvexHull(uv).vertices]
-    except (QhullError, ValueError):
-        return 0.0
-    edges = np.diff(np.vstack([hull, hull[:1]]), axis=0)
-    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
-    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
-    a = hull[:, 0] * c + hull[:, 1] * s  # (n_angles, n_hull)
-    b = -hull[:, 0] * s + hull[:, 1] * c
-    area = np.ptp(a, axis=1) * np.ptp(b, axis=1)
-    return float(angles[int(np.argmin(area))])
+
+def _trimmed_range(t: np.ndarray, trim: float = _TRIM) -> tuple[float, float]:
+    """The range of ``t`` without the ``trim`` share of values at each end."""
+    k = int(trim * len(t))
+    if k == 0:
+        return float(t.min()), float(t.max())
+    part = np.partition(t, (k, len(t) - 1 - k))
+    return float(part[k]), float(part[len(t) - 1 - k])
+
+
+def _min_area_angle(uv: np.ndarray, trim: float = _TRIM) -> float:
+    """Rotation (radians) of the in-plane axes that gives the minimum-area rectangle of
+    2-D points, leaving out the ``trim`` share at each side (written by hand: a search
+    over 1-degree steps in [0, 90) refined to 0.05 degree, robust to stray points that
+    would tilt the exact rotating-calipers rectangle)."""
+    k = int(trim * len(uv))
+
+    def areas(angles: np.ndarray) -> np.ndarray:
+        c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+        a = uv[:, 0] * c + uv[:, 1] * s
+        b = -uv[:, 0] * s + uv[:, 1] * c
+        if k:
+            lo, hi = k, uv.shape[0] - 1 - k
+            pa, pb = np.partition(a, (lo, hi), axis=1), np.partition(b, (lo, hi), axis=1)
+            return (pa[:, hi] - pa[:, lo]) * (pb[:, hi] - pb[:, lo])
+        return np.ptp(a, axis=1) * np.ptp(b, axis=1)
+
+    coarse = np.radians(np.arange(0.0, 90.0, 1.0))
+    best = coarse[int(np.argmin(areas(coarse)))]
+    fine = best + np.radians(np.arange(-1.0, 1.0001, 0.05))
+    return float(np.mod(fine[int(np.argmin(areas(fine)))], np.pi / 2))
 
 
 def _sides_flat(x: np.ndarray, plane: Primitive, ratio: float = 0.3) -> bool:

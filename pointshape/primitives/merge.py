@@ -31,7 +31,7 @@ surface components.
    cylinder or plane fits almost at the noise level.
 5. **Refinement.** Every inlier is assigned to the primitive whose surface is
    nearest, if within ``point_tol * noise_`` (distances to the bounded surfaces,
-   extended by half their length so that a primitive can grow along its surface);
+   a cylinder's extended by half its height so that it can grow along its surface);
    the extent of each primitive is then trimmed at gaps (an approach path crossing
    the surface's extension far away does not stretch it); a small primitive that a
    larger one, refitted to both, explains too is dropped (a strip of a board's rim);
@@ -230,51 +230,78 @@ class PrimitiveMerger:
     def _fit(self, X: np.ndarray, index: np.ndarray, axis_hints: list[np.ndarray],
              shapes: tuple[str, ...] | None = None, gate: float | None = None,
              lazy: bool = False) -> dict[str, _Fit]:
-        """Trial fits of ``shapes`` to ``X[index]`` (subsampled); a shape whose fit is above
-        ``gate`` metres RMS (judged early where possible) is left out; ``lazy`` skips the
-        cylinder when a plane or a sphere already fits at the noise level."""
+        """Trial fits of ``shapes`` to ``X[index]`` (subsampled); a shape whose fit has a
+        robust scale above ``gate`` metres is left out; ``lazy`` skips the cylinder when a
+        plane or a sphere already fits at the noise level."""
         sub = X[self._subsample(index)]
         n = len(sub)
         floor2 = self.noise_floor_ ** 2
         fits: dict[str, _Fit] = {}
         order = [sh for sh in ("plane", "sphere", "cylinder") if sh in (shapes or self.shapes)]
+        # The fitters' early gates are looser: concentration steps may still rescue a fit
+        # that a strip of another surface spoils; the real gate is applied after them.
+        early = None if gate is None else 2.0 * gate
         for shape in order:
             if shape == "cylinder" and lazy and any(
                     f.scale <= 1.5 * self.noise_ for f in fits.values()):
                 continue  # a plane or sphere fits at the noise: a cylinder cannot do better
             try:
                 if shape == "sphere":
-                    prim = fit_sphere(sub, solver="fast", gate=gate)
+                    prim = fit_sphere(sub, solver="fast", gate=early)
                 elif shape == "cylinder":
-                    # with a part's axis as a hint, the search is only a safety net
+                    # a part's axis is a hint, scored with the searched directions
                     prim = fit_cylinder(sub, axis0=axis_hints[0] if axis_hints else None,
-                                        n_starts=1, solver="fast", gate=gate,
-                                        n_directions=(max(12, self.n_directions // 3)
-                                                      if axis_hints else self.n_directions))
+                                        n_starts=1, solver="fast", gate=early,
+                                        n_directions=self.n_directions)
                 else:
-                    prim = fit_plane(sub, two_sided="auto", solver="fast", gate=gate,
+                    prim = fit_plane(sub, two_sided="auto", solver="fast", gate=early,
                                      min_area=False)
             except InputError:
                 continue
             if prim is None:
                 continue
-            r = prim.residuals(sub)
-            scale = robust_scale(r)
-            keep = np.abs(r) <= max(3.0 * scale, self.point_tol * self.noise_)
-            promising = scale > 1.5 * self.noise_ and (gate is None or scale <= gate)
-            if promising and keep.mean() < 0.97 and keep.sum() >= 10:
-                # Heavy tails (a strip of a neighbouring surface, stray points): refit once
-                # on the points near the surface, so the model is the dominant surface's.
-                try:
-                    prim = _refit(sub[keep], prim, None)
-                except InputError:
-                    continue
-                r = prim.residuals(sub)
-                scale = robust_scale(r)
+            prim, r, scale = self._concentrate(sub, prim, gate)
+            if prim is None:
+                continue
             p = _N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
             bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
             fits[shape] = _Fit(prim, scale, float(bic))
         return fits
+
+    def _concentrate(self, sub: np.ndarray, prim: Primitive, gate: float | None,
+                     n_steps: int = 4, share: float = 0.55):
+        """Make a least-squares trial fit robust to a strip of another surface inside it.
+
+        When the fit is worse than the noise level and its residuals are heavy-tailed,
+        refit on the ``share`` of points nearest the surface, a few times (concentration
+        steps, as in least trimmed squares), then on those within ``max(3 scale,
+        point_tol noise)``. A component that is 70 % neck and 30 % shoulder fits the neck.
+        Returns the fit, its residuals on ``sub`` and their robust scale (the fit is None
+        when it stays above ``gate``).
+        """
+        r = prim.residuals(sub)
+        scale = robust_scale(r)
+        heavy = float(np.sqrt(np.mean(r * r))) > 1.5 * scale
+        if not heavy or scale <= 1.5 * self.noise_ or len(sub) < 20:
+            return (prim if gate is None or scale <= gate else None), r, scale
+        for step in range(n_steps + 1):
+            a = np.abs(r)
+            if step < n_steps:
+                keep = a <= np.partition(a, int(share * len(a)))[int(share * len(a))]
+            else:
+                keep = a <= max(3.0 * scale, self.point_tol * self.noise_)
+            if keep.sum() < 10:
+                break
+            try:
+                q = _refit(sub[keep], prim, None)
+            except InputError:
+                break
+            rq = q.residuals(sub)
+            sq = robust_scale(rq)
+            if sq > scale and step < n_steps:
+                break
+            prim, r, scale = q, rq, sq
+        return (prim if gate is None or scale <= gate else None), r, scale
 
     def _confident(self, g: _Group, tau: float) -> bool:
         """A group merged from at least 3 components, or of at least 300 points, whose best
@@ -600,9 +627,9 @@ class PrimitiveMerger:
                 ) -> np.ndarray:
         """Nearest primitive of each inlier point within ``thr``.
 
-        Distances are to the bounded surfaces, each extended by half its length (a
-        cylinder's height, a plane's sides) so that a primitive can grow along its
-        surface; :func:`_trim_extent` then cuts off what is not contiguous.
+        Distances are to the bounded surfaces, extended (:func:`_extended`) so that a
+        primitive can grow along its surface; :func:`_trim_extent` then cuts off what is
+        not contiguous.
         """
         dist = np.column_stack([np.minimum(np.abs(p.residuals(X)),
                                            np.abs(_extended(p, 3.0 * thr).residuals(X)))
@@ -695,13 +722,12 @@ def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
 
 
 def _extended(p: Primitive, min_margin: float, fraction: float = 0.5) -> Primitive:
-    """The primitive with its height or sides longer by ``fraction`` at each end (at least
-    ``min_margin``)."""
+    """The primitive grown at each end: a cylinder by ``fraction`` of its height plus
+    ``min_margin`` (a neck found on its upper part grows down to the shoulder). Planes
+    and spheres stay as they are (a board's edge is where its trace stops: a lift-off
+    just beyond it must not widen the board, nor tilt its minimum-area rectangle)."""
     if p.type == "cylinder" and p.height is not None:
         return replace(p, height=p.height * (1 + 2 * fraction) + 2 * min_margin)
-    if p.type == "plane" and p.extent is not None:
-        return replace(p, extent=tuple(e * (1 + 2 * fraction) + 2 * min_margin
-                                       for e in p.extent))
     return p
 
 
@@ -760,6 +786,6 @@ def _refit(points: np.ndarray, p: Primitive, loss: str | None) -> Primitive:
     kw = {"loss": loss} if loss is not None else {"solver": "fast"}
     if p.type == "sphere":
         return fit_sphere(points, center0=p.center, radius0=p.radius, **kw)
-    if p.type == "cylinder":
-        return fit_cylinder(points, axis0=p.axis, n_starts=1, **kw)
+    if p.type == "cylinder":  # started from its axis; a coarse search as a safety net
+        return fit_cylinder(points, axis0=p.axis, n_starts=1, n_directions=12, **kw)
     return fit_plane(points, two_sided=bool(p.thickness), **kw)

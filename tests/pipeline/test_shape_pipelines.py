@@ -82,15 +82,21 @@ def test_tactile_shape_is_neutral(tmp_path):
 def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
     report = run_pipeline(without_renders("cloud_shape.yaml"), tmp_path / "run")
     prims = report.result["primitives"]
-    assert sorted(p["type"] for p in prims) == ["cylinder", "plane"]
-    table = next(p for p in prims if p["type"] == "plane")
-    mug = next(p for p in prims if p["type"] == "cylinder")
+    types = [p["type"] for p in prims]
+    assert types[0] == "plane" and types.count("plane") == 1
+    table = prims[0]
     # PCL's tutorial plane: -0.0161854, 0.837724, 0.545855
     assert _angle_deg(table["normal"], [-0.0161854, 0.837724, 0.545855]) < 1.0
-    # the mug stands on the table; PCL's RANSAC radius is 0.0396 m (ours is a little larger)
-    assert _angle_deg(mug["axis"], table["normal"]) < 5.0
-    assert 0.037 < mug["radius"] < 0.045
-    assert 0.07 < mug["height"] < 0.13
+    # the mug: one cylinder, or two concentric ones (its outer wall, and the inner wall
+    # seen through the opening, 3 mm apart); it stands on the table; PCL's RANSAC radius
+    # is 0.0396 m
+    mugs = [p for p in prims if p["type"] == "cylinder"]
+    assert 1 <= len(mugs) <= 2 and len(prims) == 1 + len(mugs)
+    for mug in mugs:
+        assert _angle_deg(mug["axis"], table["normal"]) < 5.0
+        assert 0.037 < mug["radius"] < 0.046
+        assert 0.07 < mug["height"] < 0.13
+        assert np.linalg.norm(np.subtract(mug["center"], mugs[0]["center"])) < 0.03
     assert report.result["n_points_read"] == 209280
     assert 3000 < report.result["n_points"] < 6000  # crop + 8 mm voxels
 

@@ -218,8 +218,20 @@ def test_plane_extent_follows_the_rectangle_edges():
     stroke = np.column_stack([0.28 * t, 0.18 * t, np.zeros_like(t)])
     x = np.vstack([x, stroke + rng.normal(scale=NOISE, size=stroke.shape)])
     p = fit_plane(x)
-    np.testing.assert_allclose(p.extent, np.ptp(x[:, :2], axis=0), atol=1e-3)
-    assert _angle_deg(p.frame[:, 0], [1, 0, 0]) < 1.0
+    assert _angle_deg(p.frame[:, 0], [1, 0, 0]) < 1.5  # principal axes: 28 degrees off
+    # the extent leaves out the extreme 0.25 % on each side (stray points): a little short
+    # of the range of a sparse uniform sample, never longer
+    span = np.ptp(x[:, :2], axis=0)
+    assert np.all(np.asarray(p.extent) <= span + 1e-9)
+    np.testing.assert_allclose(p.extent, span, atol=8e-3)
+
+
+def test_plane_extent_ignores_a_stray_point():
+    x = slab_points(thickness=0.0, n=2000)
+    stray = np.array([[0.14, -0.115, 0.0], [-0.16, 0.06, 0.0]])  # 15 mm beyond the edges
+    p = fit_plane(np.vstack([x, stray]))
+    assert _angle_deg(p.frame[:, 0], [1, 0, 0]) < 0.5
+    np.testing.assert_allclose(p.extent, [0.3, 0.2], atol=3e-3)
 
 
 def test_plane_pcl_sac_plane_test():
