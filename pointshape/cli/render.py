@@ -42,34 +42,21 @@ def render(
     """Render a point cloud offscreen into a PNG (thumb red, index blue when it has stations)."""
     import time
 
-    import numpy as np
-
     from pointshape.cloud import attributes_of, points_of
     from pointshape.errors import InputError
     from pointshape.io.clouds import read_cloud
-    from pointshape.render import colors_for, render_scene
+    from pointshape.render import colors_for, render_scene, resolve_color_by
 
     t0 = time.perf_counter()
     if out.suffix.lower() != ".png":
         raise InputError(f"--out {out}: must end in .png")
     pcd = read_cloud(cloud)
     pts, attrs = points_of(pcd), attributes_of(pcd)
-    how = color_by.value
-    if how == "auto":
-        how = next((k for k in ("station", "label") if k in attrs),
-                   "file" if "colors" in attrs else "height")
-    if how == "file":
-        if "colors" not in attrs:
-            raise InputError(f"{cloud}: --color-by file, but the file has no colours "
-                             f"(attributes: {', '.join(sorted(attrs)) or 'none'})")
-        c = np.asarray(attrs["colors"], dtype=np.float64)
-        colors = np.clip(c / 255.0 if attrs["colors"].dtype == np.uint8 or c.max() > 1 else c,
-                         0.0, 1.0)
-    else:
-        try:
-            colors = colors_for(how, pts, attrs)
-        except InputError as exc:
-            raise InputError(f"{cloud}: {exc}") from None
+    how = resolve_color_by("colors" if color_by.value == "file" else color_by.value, attrs)
+    try:
+        colors = colors_for(how, pts, attrs)
+    except InputError as exc:
+        raise InputError(f"{cloud}: {exc}") from None
     render_scene(out, clouds=[{"points": pts, "colors": colors, "point_size": point_size}],
                  width=width, height=height, view=view.value)
     summary = {"out": str(out), "n_points": int(len(pts)), "color_by": how, "view": view.value,

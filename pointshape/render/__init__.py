@@ -32,6 +32,8 @@ from pointshape.render._colors import (
     colors_by_label,
     colors_by_station,
     colors_for,
+    resolve_color_by,
+    rgb_unit,
 )
 from pointshape.render._scene import (
     check_cloud_spec,
@@ -58,6 +60,8 @@ __all__ = [
     "colors_by_height",
     "colors_by_label",
     "colors_by_station",
+    "resolve_color_by",
+    "rgb_unit",
     "colors_for",
     "frame_view",
     "intrinsics_from_fov",

@@ -125,7 +125,23 @@ def colors_by_height(points: np.typing.ArrayLike, axis: int = 2) -> np.ndarray:
 
 
 #: The colourings :func:`colors_for` knows.
-COLOR_BY = ("station", "label", "height", "none")
+COLOR_BY = ("auto", "station", "label", "height", "colors", "none")
+
+
+def resolve_color_by(color_by: str, attributes: dict[str, np.ndarray]) -> str:
+    """``auto``: station, else label, else the cloud's own colours, else height."""
+    if color_by != "auto":
+        return color_by
+    return next((k for k in ("station", "label", "colors") if k in attributes), "height")
+
+
+def rgb_unit(colors: np.typing.ArrayLike) -> np.ndarray:
+    """Colours as floats in [0, 1] (uint8 or 0..255 floats are scaled)."""
+    c = np.asarray(colors)
+    scaled = c.astype(np.float64)
+    if c.dtype == np.uint8 or (scaled.size and scaled.max() > 1.0):
+        scaled = scaled / 255.0
+    return np.clip(scaled, 0.0, 1.0)
 
 
 def colors_for(color_by: str, points: np.typing.ArrayLike,
@@ -134,8 +150,9 @@ def colors_for(color_by: str, points: np.typing.ArrayLike,
 
     Parameters
     ----------
-    color_by : {"station", "label", "height", "none"}
-        ``station`` and ``label`` read the per-point attribute of that name.
+    color_by : {"auto", "station", "label", "height", "colors", "none"}
+        ``station``, ``label`` and ``colors`` read the per-point attribute of that name;
+        ``auto`` picks the first of those the cloud has, else ``height``.
     points : array-like, shape (n_points, 3)
     attributes : dict of str to ndarray, optional
         Per-point attributes (as :func:`pointshape.cloud.attributes_of` returns them).
@@ -146,11 +163,14 @@ def colors_for(color_by: str, points: np.typing.ArrayLike,
     """
     attributes = attributes or {}
     n = np.asarray(points).shape[0]
-    if color_by in ("station", "label"):
+    color_by = resolve_color_by(color_by, attributes)
+    if color_by in ("station", "label", "colors"):
         if color_by not in attributes:
             have = ", ".join(sorted(attributes)) or "none"
             raise InputError(f"color_by {color_by!r} needs the per-point attribute {color_by!r}; "
                              f"the cloud has: {have}")
+        if color_by == "colors":
+            return rgb_unit(attributes["colors"])
         fn = colors_by_station if color_by == "station" else colors_by_label
         return fn(attributes[color_by])
     if color_by == "height":

@@ -124,3 +124,31 @@ def test_step_config_errors(tmp_path):
         _pipeline([{"op": "horopter", "distance": 2}], folder)
     with pytest.raises(ConfigError, match="image"):
         _pipeline([{"op": "export_image", "image": "depth"}], folder)
+
+
+def test_wine_bottle_touch_and_vision_share_the_world_frame(tmp_path, pipelines_dir):
+    """The default run puts stereo points on the bottle the fingers traced."""
+    import json
+
+    from pointshape.cloud import points_of
+    from pointshape.io.clouds import read_cloud
+    from pointshape.pipeline import load_pipeline, run_pipeline
+
+    out = tmp_path / "run"
+    run_pipeline(load_pipeline(pipelines_dir / "wine_bottle.yaml"), out)
+    touch = points_of(read_cloud(out / "points.ply"))
+    vision = points_of(read_cloud(out / "stereo.ply"))
+    result = json.loads((out / "result.json").read_text())
+    assert {r["file"] for r in result["renders"]} >= {"touch_and_vision.png", "trace_iso.png"}
+    assert (out / "fingertips_overlay.png").stat().st_size > 0
+    # Stereo points near the body cylinder found by touch lie on its surface: both halves
+    # of the session are in one world frame.
+    body = max(result["primitives"], key=lambda q: q["radius"])
+    c, a, r = np.array(body["center"]), np.array(body["axis"]), body["radius"]
+    rel = vision - c
+    along = rel @ a
+    radial = np.linalg.norm(rel - np.outer(along, a), axis=1)
+    near = (np.abs(along) < 0.4 * body["height"]) & (radial < r + 0.02)
+    assert near.sum() > 500
+    assert np.median(np.abs(radial[near] - r)) < 0.003
+    assert touch.shape[0] > 1000

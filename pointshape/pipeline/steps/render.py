@@ -19,9 +19,12 @@ class RenderParams(StepParams):
     op: Literal["render"] = "render"
     cloud: str = "points"
     name: str = Field("render", pattern=r"^[A-Za-z0-9_.-]+$", description="file stem")
-    color_by: Literal["station", "label", "height", "none"] = Field(
+    color_by: Literal["auto", "station", "label", "height", "colors", "none"] = Field(
         "station", description="station: thumb red, index blue; label: segment (-1 grey); "
-                               "height: z; none: one colour")
+                               "height: z; colors: the cloud's own colours; none: one colour; "
+                               "auto: station, else label, else colors, else height")
+    overlay: list[str] = Field(default_factory=list, description="more clouds drawn in the same "
+                               "picture, each coloured 'auto' (e.g. stereo points beside touch)")
     meshes: bool = Field(False, description="draw the meshes of earlier steps over the points")
     mesh_style: Literal["transparent", "wireframe"] = "transparent"
     mesh_opacity: float = Field(0.4, gt=0, le=1)
@@ -45,12 +48,15 @@ def render(ctx: RunContext, p: RenderParams) -> None:
     from pointshape.cloud import attributes_of, points_of
     from pointshape.render import colors_for, render_scenes
 
-    pcd = ctx.cloud(p.cloud)
-    pts = points_of(pcd)
-    try:
-        colors = colors_for(p.color_by, pts, attributes_of(pcd))
-    except InputError as exc:
-        raise ConfigError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
+    clouds = []
+    for name, how in [(p.cloud, p.color_by)] + [(o, "auto") for o in p.overlay]:
+        pcd = ctx.cloud(name)
+        pts = points_of(pcd)
+        try:
+            colors = colors_for(how, pts, attributes_of(pcd))
+        except InputError as exc:
+            raise ConfigError(f"step {ctx.step}: cloud {name!r}: {exc}") from None
+        clouds.append({"points": pts, "colors": colors, "point_size": p.point_size})
     meshes = []
     if p.meshes:
         for vertices, triangles, rgb in ctx.meshes.values():
@@ -60,7 +66,6 @@ def render(ctx: RunContext, p: RenderParams) -> None:
             else:
                 m["opacity"] = p.mesh_opacity
             meshes.append(m)
-    clouds = [{"points": pts, "colors": colors, "point_size": p.point_size}]
     files = [f"{p.name}.png"] if len(p.views) == 1 else [f"{p.name}_{v}.png" for v in p.views]
     scenes = [{"path_png": ctx.output(f), "clouds": clouds, "meshes": meshes,
                "width": p.width, "height": p.height, "view": v, "trim": p.frame_trim}
@@ -73,5 +78,6 @@ def render(ctx: RunContext, p: RenderParams) -> None:
         raise RenderError(f"step {ctx.step}: {exc}") from None
     for f, v in zip(files, p.views, strict=True):
         ctx.result.setdefault("renders", []).append(
-            {"file": f, "cloud": p.cloud, "view": v, "color_by": p.color_by,
-             "n_points": int(len(pts)), "n_meshes": len(meshes)})
+            {"file": f, "cloud": p.cloud, "overlay": list(p.overlay), "view": v,
+             "color_by": p.color_by, "n_points": int(sum(len(c["points"]) for c in clouds)),
+             "n_meshes": len(meshes)})
