@@ -148,6 +148,19 @@ def _station_label(s: int, names: Mapping[int, str] | None) -> str:
     return f"{s} ({name})" if name else str(s)
 
 
+def _check_stations_present(station: np.ndarray, stations: Mapping[int, str], path: Path) -> None:
+    """Raise if a station the device config expects never appears in the recording."""
+    present = set(np.unique(station).tolist())
+    missing = [s for s in sorted(stations) if s not in present]
+    if missing:
+        have = ", ".join(_station_label(s, stations) for s in sorted(present))
+        need = ", ".join(_station_label(s, stations) for s in sorted(stations))
+        miss = ", ".join(_station_label(s, stations) for s in missing)
+        raise DataFormatError(
+            f"station {miss} missing: the recording holds only station {have}, "
+            f"the device config expects stations {need}", path=path)
+
+
 def _read_bytes(path: Path) -> bytes:
     try:
         return path.read_bytes()
@@ -285,15 +298,7 @@ def _build_recording(
         raise DataFormatError(f"empty file: expected tracker {what} ({layout.describe()})",
                               path=path)
     if stations is not None:
-        present = set(np.unique(station).tolist())
-        missing = [s for s in sorted(stations) if s not in present]
-        if missing:
-            have = ", ".join(_station_label(s, stations) for s in sorted(present))
-            need = ", ".join(_station_label(s, stations) for s in sorted(stations))
-            miss = ", ".join(_station_label(s, stations) for s in missing)
-            raise DataFormatError(
-                f"station {miss} missing: the recording holds only station {have}, "
-                f"the device config expects stations {need}", path=path)
+        _check_stations_present(station, stations, path)
 
     cols = layout.columns
     position = values[:, cols["position"]] * scale

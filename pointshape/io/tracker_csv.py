@@ -19,6 +19,7 @@ from pointshape.io.liberty import (
     _MAX_SKIPPED_KEPT,
     _MAX_STATION,
     _check_on_error,
+    _check_stations_present,
     _check_units,
     _frames_from_counter,
     _frames_from_stations,
@@ -163,15 +164,7 @@ def read_tracker_csv(
         raise DataFormatError("no data rows after the header", path=path, line=header_line)
     station = table[:, where["station"]].astype(np.int64)
     if names_of is not None:
-        present = set(np.unique(station).tolist())
-        missing = [s for s in sorted(names_of) if s not in present]
-        if missing:
-            have = ", ".join(_station_label(s, names_of) for s in sorted(present))
-            need = ", ".join(_station_label(s, names_of) for s in sorted(names_of))
-            miss = ", ".join(_station_label(s, names_of) for s in missing)
-            raise DataFormatError(
-                f"station {miss} missing: the recording holds only station {have}, "
-                f"the device config expects stations {need}", path=path)
+        _check_stations_present(station, names_of, path)
     t = table[:, where["time"]]
     if "frame" in where:
         frame = _frames_from_counter(table[:, where["frame"]])
