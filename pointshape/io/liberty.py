@@ -342,6 +342,19 @@ def _check_rate(sample_rate_hz: float | None) -> float | None:
     return rate
 
 
+def _check_reader_args(
+    units: str | None, output_list: Sequence[int],
+    stations: Mapping[int, str] | Iterable[int] | None, on_error: str,
+    sample_rate_hz: float | None,
+) -> tuple[float, _Layout, float | None, dict[int, str] | None]:
+    """The Liberty readers' arguments, checked: (scale, layout, rate, station names)."""
+    scale = _check_units(units)
+    layout = _layout(output_list)
+    _check_on_error(on_error)
+    rate = _check_rate(sample_rate_hz)
+    return scale, layout, rate, _station_names(stations)
+
+
 # --------------------------------------------------------------------------- ASCII parsing
 
 _SP, _CR, _NL, _DOT, _MINUS, _PLUS = 32, 13, 10, 46, 45, 43
@@ -644,11 +657,8 @@ def read_liberty_ascii(
         Bad ``units``, ``output_list``, ``on_error`` or ``sample_rate_hz``.
     """
     path = Path(path)
-    scale = _check_units(units)
-    layout = _layout(output_list)
-    _check_on_error(on_error)
-    rate = _check_rate(sample_rate_hz)
-    names = _station_names(stations)
+    scale, layout, rate, names = _check_reader_args(units, output_list, stations, on_error,
+                                                    sample_rate_hz)
     data = _read_bytes(path)
     if not data or data.isspace():
         raise DataFormatError(f"empty file: expected Liberty ASCII lines ({layout.describe()})",
@@ -693,11 +703,8 @@ def read_liberty_binary(
         NaN/inf, unknown or missing station, empty file.
     """
     path = Path(path)
-    scale = _check_units(units)
-    layout = _layout(output_list)
-    _check_on_error(on_error)
-    rate = _check_rate(sample_rate_hz)
-    names = _station_names(stations)
+    scale, layout, rate, names = _check_reader_args(units, output_list, stations, on_error,
+                                                    sample_rate_hz)
     rec = _binary_dtype(layout)
     payload = rec.itemsize - BINARY_HEADER.itemsize
     data = _read_bytes(path)
