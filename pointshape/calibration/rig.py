@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from pointshape.camera import check_intrinsics
 from pointshape.errors import ConfigError, DataFormatError, InputError
 from pointshape.frames import check_matrix, check_transform, invert_transform, transform_from
 
@@ -47,18 +48,6 @@ def matrix_about_y(angle_rad: float) -> np.ndarray:
     """
     c, s = math.cos(angle_rad), math.sin(angle_rad)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _check_K(K: Any, name: str) -> np.ndarray:
-    K = np.asarray(K, dtype=np.float64)
-    if K.shape != (3, 3):
-        raise InputError(f"Expected {name} of shape (3, 3), got shape {K.shape}")
-    if not np.all(np.isfinite(K)):
-        raise InputError(f"{name} contains NaN or inf")
-    if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0.0, 0.0, 1.0]):
-        raise InputError(f"{name} is not a camera matrix (fx, fy > 0, last row [0, 0, 1]): "
-                         f"{K.tolist()}")
-    return K
 
 
 def _check_dist(d: Any, name: str) -> np.ndarray:
@@ -170,8 +159,8 @@ class StereoRig:
         if len(size) != 2 or min(size) <= 0:
             raise InputError(f"image_size must be [width, height] > 0, got {self.image_size}")
         self.image_size = (size[0], size[1])
-        self.K_left = _check_K(self.K_left, "K_left")
-        self.K_right = _check_K(self.K_right, "K_right")
+        self.K_left = check_intrinsics(self.K_left, "K_left")
+        self.K_right = check_intrinsics(self.K_right, "K_right")
         self.dist_left = _check_dist(self.dist_left, "dist_left")
         self.dist_right = _check_dist(self.dist_right, "dist_right")
         try:

@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
+from pointshape.camera import check_intrinsics
 from pointshape.errors import InputError
 from pointshape.render._camera import (
     PinholeCamera,
     camera_from_mapping,
     check_image_size,
-    check_intrinsics,
     frame_view,
 )
 from pointshape.render._client import RenderWorker, run_jobs
