@@ -88,18 +88,20 @@ def line_of(lines: Lines, loc: tuple[Any, ...]) -> int | None:
     return None
 
 
-def format_validation_error(exc, source: str, lines: Lines, data: Any) -> list[str]:
+def format_validation_error(exc, source: str, lines: Lines, data: Any,
+                            tag: str = "op") -> list[str]:
     """Turn a pydantic ``ValidationError`` into ``file:line: key.path: message`` lines.
 
-    Pydantic inserts the discriminator tag (the step's ``op``) into error
-    locations; those components are dropped so the path matches the YAML.
+    Pydantic inserts the discriminator tag (the value of the key ``tag``: a pipeline
+    step's ``op``, a simulated primitive's ``type``) into error locations; those
+    components are dropped so the path matches the YAML.
     """
     problems = []
     for err in exc.errors():
         loc: list[Any] = []
         node = data
         for part in err["loc"]:
-            if isinstance(node, dict) and part not in node and node.get("op") == part:
+            if isinstance(node, dict) and part not in node and node.get(tag) == part:
                 continue  # discriminator tag inserted by pydantic
             loc.append(part)
             if isinstance(node, dict):

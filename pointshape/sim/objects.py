@@ -621,31 +621,6 @@ class ObjectConfig(_Model):
     tracker2world: list[list[float]] | None = None
 
 
-class _TagFreeErrors:
-    """A ValidationError without the ``type`` discriminator tags pydantic puts in locations."""
-
-    def __init__(self, exc: ValidationError, data: Any) -> None:
-        self._exc, self._data = exc, data
-
-    def errors(self) -> list[dict[str, Any]]:
-        out = []
-        for err in self._exc.errors():
-            loc: list[Any] = []
-            node = self._data
-            for part in err["loc"]:
-                if isinstance(node, dict) and part not in node and node.get("type") == part:
-                    continue
-                loc.append(part)
-                if isinstance(node, dict):
-                    node = node.get(part)
-                elif isinstance(node, list) and isinstance(part, int) and part < len(node):
-                    node = node[part]
-                else:
-                    node = None
-            out.append({**err, "loc": tuple(loc)})
-        return out
-
-
 # --------------------------------------------------------------------------- the object
 
 
@@ -767,8 +742,7 @@ def object_from_mapping(data: Any, source: str = "<memory>", lines: Lines | None
     try:
         cfg = ObjectConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(_TagFreeErrors(exc, data), source, lines, data)
-                          ) from None
+        raise ConfigError(format_validation_error(exc, source, lines, data, tag="type")) from None
 
     def where(*loc: Any) -> str:
         line = line_of(lines, loc)
