@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pointshape.camera import check_intrinsics
 from pointshape.errors import ConfigError, DataFormatError, InputError
@@ -413,14 +413,10 @@ class StereoRig:
     @classmethod
     def from_config(cls, path: str | Path) -> StereoRig:
         """Read a rig device config YAML (see :class:`RigConfig`)."""
-        from pointshape.pipeline.yamlio import format_validation_error, load_mapping
+        from pointshape.pipeline.yamlio import load_model
 
         path = Path(path)
-        data, lines = load_mapping(path)
-        try:
-            cfg = RigConfig.model_validate(data)
-        except ValidationError as exc:
-            raise ConfigError(format_validation_error(exc, str(path), lines, data)) from None
+        cfg, _ = load_model(path, RigConfig)
         return cfg.to_rig(base_dir=path.parent, source=path)
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from pointshape.errors import ConfigError, DataFormatError
 from pointshape.io.liberty import _layout, read_liberty_ascii, read_liberty_binary
@@ -148,13 +148,9 @@ def load_device_config(path: str | Path) -> DeviceConfig:
         Missing file, bad YAML, unknown key or bad value: every problem as
         ``file:line: key: message``.
     """
-    from pointshape.pipeline.yamlio import format_validation_error, load_mapping
+    from pointshape.pipeline.yamlio import load_model
 
-    data, lines = load_mapping(path)
-    try:
-        return DeviceConfig.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, str(path), lines, data)) from None
+    return load_model(path, DeviceConfig)[0]
 
 
 def read_tracker(

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
+from pydantic import BaseModel, ValidationError
 
 from pointshape.errors import ConfigError
 
 Lines = dict[tuple[Any, ...], int]
+Model = TypeVar("Model", bound=BaseModel)
 
 
 def _walk(node: yaml.Node, path: tuple[Any, ...], lines: Lines, source: str) -> None:
@@ -78,6 +80,27 @@ def load_mapping(path: str | Path) -> tuple[dict[str, Any], Lines]:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}:1: expected a mapping of keys to values, got {type(data).__name__}")
     return data, lines
+
+
+def load_model(path: str | Path, model: type[Model]) -> tuple[Model, Lines]:
+    """Load a YAML mapping and validate it as ``model``.
+
+    Returns
+    -------
+    config : model
+    lines : dict
+        As :func:`load_yaml` returns them.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`load_mapping`, or every validation problem as ``file:line: key: message``.
+    """
+    data, lines = load_mapping(path)
+    try:
+        return model.model_validate(data), lines
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, str(path), lines, data)) from None
 
 
 def line_of(lines: Lines, loc: tuple[Any, ...]) -> int | None:

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pointshape.errors import ConfigError, InputError
 from pointshape.frames import (
@@ -520,15 +520,11 @@ def load_scene(path: str | Path) -> tuple[SceneConfig, Path]:
     object_path : Path
         The object file it refers to (resolved).
     """
-    from pointshape.pipeline.yamlio import format_validation_error, line_of, load_mapping
+    from pointshape.pipeline.yamlio import line_of, load_model
     from pointshape.sim.objects import resolve_object
 
     path = Path(path)
-    data, lines = load_mapping(path)
-    try:
-        cfg = SceneConfig.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, str(path), lines, data)) from None
+    cfg, lines = load_model(path, SceneConfig)
     ref = Path(cfg.object)
     cand = ref if ref.is_absolute() else path.parent / ref
     try:
