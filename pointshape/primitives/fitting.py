@@ -380,6 +380,35 @@ def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndar
     return rms, centers, radii
 
 
+def _axis_coordinates(
+    x: np.ndarray, a: float, b: float, u: float, v: float,
+    p0: np.ndarray, d0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Points ``x`` against the axis ``d = (d0 + a e1 + b e2) / |.|`` through
+    ``p = p0 + u e1 + v e2``, the parametrisation of the cylinder and cone fits.
+
+    Returns
+    -------
+    gn : float
+        ``|d0 + a e1 + b e2|`` (the Jacobians divide by it).
+    d : ndarray, shape (3,)
+    t : ndarray, shape (n,)
+        Position of each point along the axis.
+    w : ndarray, shape (n, 3)
+        Offset of each point from the axis.
+    rho : ndarray, shape (n,)
+        ``|w|``, at least 1e-15.
+    """
+    g = d0 + a * e1 + b * e2
+    gn = np.linalg.norm(g)
+    d = g / gn
+    y = x - (p0 + u * e1 + v * e2)
+    t = y @ d
+    w = y - t[:, None] * d
+    rho = np.maximum(np.linalg.norm(w, axis=1), 1e-15)
+    return gn, d, t, w, rho
+
+
 def _cylinder_residual_jac(
     x: np.ndarray, theta: np.ndarray, p0: np.ndarray, d0: np.ndarray, e1: np.ndarray, e2: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -389,13 +418,7 @@ def _cylinder_residual_jac(
     ``p = p0 + u e1 + v e2`` (written out by hand: no library has this parametrisation).
     """
     a, b, u, v, radius = theta
-    g = d0 + a * e1 + b * e2
-    gn = np.linalg.norm(g)
-    d = g / gn
-    y = x - (p0 + u * e1 + v * e2)
-    t = y @ d
-    w = y - t[:, None] * d
-    rho = np.maximum(np.linalg.norm(w, axis=1), 1e-15)
+    gn, _, t, w, rho = _axis_coordinates(x, a, b, u, v, p0, d0, e1, e2)
     we1 = (w @ e1) / rho
     we2 = (w @ e2) / rho
     jac = np.empty((len(x), 5))

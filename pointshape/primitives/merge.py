@@ -54,6 +54,7 @@ from scipy.spatial import cKDTree
 from pointshape.cloud import check_points
 from pointshape.errors import InputError
 from pointshape.primitives.fitting import (
+    _axis_coordinates,
     _basis,
     _levenberg_marquardt,
     fit_cylinder,
@@ -647,13 +648,7 @@ def _cone_residual_jac(x, theta, p0, d0, e1, e2):
     ``p = p0 + u e1 + v e2``.
     """
     a, b, u, v, r0, k = theta
-    g = d0 + a * e1 + b * e2
-    gn = np.linalg.norm(g)
-    d = g / gn
-    y = x - (p0 + u * e1 + v * e2)
-    t = y @ d
-    w = y - t[:, None] * d
-    rho = np.maximum(np.linalg.norm(w, axis=1), 1e-15)
+    gn, d, t, w, rho = _axis_coordinates(x, a, b, u, v, p0, d0, e1, e2)
     c = 1.0 / np.sqrt(1.0 + k * k)
     q = rho - r0 - k * t
     we1, we2 = w @ e1, w @ e2
