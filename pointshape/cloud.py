@@ -22,7 +22,9 @@ def _o3d():
     return o3d
 
 
-def check_points(points: np.typing.ArrayLike, min_points: int = 1, name: str = "points") -> np.ndarray:
+def check_points(
+    points: np.typing.ArrayLike, min_points: int = 1, name: str = "points"
+) -> np.ndarray:
     """Coerce to a finite float64 array of shape (n_points, 3), or raise :class:`InputError`."""
     arr = np.asarray(points, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 3:
@@ -55,7 +57,8 @@ def to_cloud(points: np.typing.ArrayLike, **attributes: np.typing.ArrayLike):
             arr = arr[:, None]
         if arr.shape[0] != pts.shape[0]:
             raise InputError(
-                f"attribute {key!r} has {arr.shape[0]} rows, expected {pts.shape[0]} (one per point)"
+                f"attribute {key!r} has {arr.shape[0]} rows, "
+                f"expected {pts.shape[0]} (one per point)"
             )
         pcd.point[key] = o3d.core.Tensor(np.ascontiguousarray(arr))
     return pcd

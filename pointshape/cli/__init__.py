@@ -57,8 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         if os.environ.get("POINTSHAPE_DEBUG"):
             traceback.print_exc()
         click.echo(
-            f"internal error: {type(exc).__name__}: {exc} (set POINTSHAPE_DEBUG=1 for the traceback; "
-            "please report it)",
+            f"internal error: {type(exc).__name__}: {exc} "
+            "(set POINTSHAPE_DEBUG=1 for the traceback; please report it)",
             err=True,
         )
         return 1

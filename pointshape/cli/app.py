@@ -12,8 +12,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 evaluate_app = typer.Typer(help="Score components against known answers.", no_args_is_help=True)
-calibrate_app = typer.Typer(help="Calibrate the stereo rig and the tracker-camera transform.",
-                            no_args_is_help=True)
+calibrate_app = typer.Typer(
+    help="Calibrate the stereo rig and the tracker-camera transform.", no_args_is_help=True
+)
 app.add_typer(evaluate_app, name="evaluate")
 app.add_typer(calibrate_app, name="calibrate")
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -12,7 +12,7 @@ import typer
 from pointshape.cli.app import app
 
 
-class UnitChoice(str, Enum):
+class UnitChoice(StrEnum):
     inch = "in"
     cm = "cm"
     m = "m"
@@ -22,17 +22,24 @@ class UnitChoice(str, Enum):
 def run(
     pipeline: Annotated[Path, typer.Argument(help="Pipeline YAML file (see pipelines/).")],
     input: Annotated[
-        Path | None, typer.Option("--input", "-i", help="Input file or folder (overrides the pipeline's).")
+        Path | None,
+        typer.Option("--input", "-i", help="Input file or folder (overrides the pipeline's)."),
     ] = None,
     units: Annotated[
-        UnitChoice | None, typer.Option(help="Length unit of the tracker recording (overrides the device config).")
+        UnitChoice | None,
+        typer.Option(help="Length unit of the tracker recording (overrides the device config)."),
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Run folder (default: outputs/<pipeline name>).")
+        Path | None,
+        typer.Option("--out", "-o", help="Run folder (default: outputs/<pipeline name>)."),
     ] = None,
     set_: Annotated[
         list[str] | None,
-        typer.Option("--set", help="Override a parameter: key.path=value (step id or op first).", metavar="KEY=VALUE"),
+        typer.Option(
+            "--set",
+            help="Override a parameter: key.path=value (step id or op first).",
+            metavar="KEY=VALUE",
+        ),
     ] = None,
 ) -> None:
     """Run a YAML pipeline; writes result.json, manifest.json, renders and exports."""
@@ -43,8 +50,9 @@ def run(
     if input is not None and not input.exists():
         raise ConfigError(f"--input {input}: no such file or folder")
     out_dir = out if out is not None else Path("outputs") / pipe.name
-    report = run_pipeline(pipe, out_dir, input_path=input,
-                          units=units.value if units else None, argv=sys.argv)
+    report = run_pipeline(
+        pipe, out_dir, input_path=input, units=units.value if units else None, argv=sys.argv
+    )
     n_prims = len(report.result.get("primitives", []))
     total = sum(report.step_seconds.values())
     parts = []

@@ -91,7 +91,7 @@ _PCD_NATIVE = ("positions", "normals", "colors")
 
 
 def _pcd_compatible(pcd):
-    """PCD holds only (n, 1) custom fields: split an (n, k) attribute into ``name_0 .. name_k-1``."""
+    """PCD holds only (n, 1) custom fields: split (n, k) attributes into ``name_0 .. name_k-1``."""
     out = pcd.clone()
     for key in list(out.point):
         if key in _PCD_NATIVE:
@@ -112,7 +112,8 @@ def write_cloud(path: str | Path, pcd) -> Path:
     suffix = path.suffix.lower()
     if suffix not in WRITE_SUFFIXES:
         raise DataFormatError(
-            f"cannot write suffix {suffix!r}: expected one of {', '.join(WRITE_SUFFIXES)}", path=path
+            f"cannot write suffix {suffix!r}: expected one of {', '.join(WRITE_SUFFIXES)}",
+            path=path,
         )
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{suffix}")

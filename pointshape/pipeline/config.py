@@ -67,14 +67,18 @@ def apply_override(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     step_list = data.get("steps") if isinstance(data.get("steps"), list) else []
     if head != "steps" and head not in PipelineHeader.model_fields:
         matches = [
-            i for i, s in enumerate(step_list)
+            i
+            for i, s in enumerate(step_list)
             if isinstance(s, dict) and head in (s.get("id"), s.get("op"))
         ]
         if not matches:
-            known = sorted({str(s.get("id") or s.get("op")) for s in step_list if isinstance(s, dict)})
+            known = sorted(
+                {str(s.get("id") or s.get("op")) for s in step_list if isinstance(s, dict)}
+            )
             raise ConfigError(
                 f"--set {key}: no top-level key or step named {head!r}; "
-                f"steps: {', '.join(known)}; top-level keys: {', '.join(PipelineHeader.model_fields)}"
+                f"steps: {', '.join(known)}; "
+                f"top-level keys: {', '.join(PipelineHeader.model_fields)}"
             )
         if len(matches) > 1:
             raise ConfigError(
@@ -118,8 +122,11 @@ def parse_pipeline(
         model = _pipeline_model().model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, str(source), lines or {}, data)) from None
-    return Pipeline(**{k: getattr(model, k) for k in PipelineHeader.model_fields},
-                    steps=list(model.steps), source=source)
+    return Pipeline(
+        **{k: getattr(model, k) for k in PipelineHeader.model_fields},
+        steps=list(model.steps),
+        source=source,
+    )
 
 
 def load_pipeline(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Pipeline:

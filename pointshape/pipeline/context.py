@@ -50,7 +50,8 @@ class RunContext:
     frames: FrameGraph = field(default_factory=FrameGraph)
     result: dict[str, Any] = field(default_factory=dict)
     outputs: list[str] = field(default_factory=list)
-    #: Named triangle meshes for renders and exports: ``name -> (vertices (n, 3), triangles (m, 3), rgb)``.
+    #: Named triangle meshes for renders and exports:
+    #: ``name -> (vertices (n, 3), triangles (m, 3), rgb)``.
     meshes: dict[str, tuple[Any, Any, tuple[float, float, float]]] = field(default_factory=dict)
     inputs: list[Path] = field(default_factory=list)
     #: State of an area that is not a cloud or mesh (e.g. the stereo images), keyed by area.

@@ -7,7 +7,7 @@ import platform
 import sys
 import time
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -17,8 +17,17 @@ from pointshape.pipeline.config import Pipeline, step_label
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import steps
 
-_PACKAGES = ("pointshape", "numpy", "scipy", "scikit-learn", "open3d-cpu", "open3d",
-             "opencv-python-headless", "pydantic", "PyYAML")
+_PACKAGES = (
+    "pointshape",
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "open3d-cpu",
+    "open3d",
+    "opencv-python-headless",
+    "pydantic",
+    "PyYAML",
+)
 
 
 @dataclass
@@ -71,10 +80,11 @@ def run_pipeline(
     else:
         inp = None
     registry = steps()
-    started = datetime.now(timezone.utc)
+    started = datetime.now(UTC)
     with staged_output_dir(out_dir, [inp] if inp is not None else []) as staging:
-        ctx = RunContext(base_dir=base_dir, out_dir=staging, input_path=inp, units=units,
-                         seed=pipeline.seed)
+        ctx = RunContext(
+            base_dir=base_dir, out_dir=staging, input_path=inp, units=units, seed=pipeline.seed
+        )
         if inp is not None:
             ctx.result["input"] = str(inp)
         timings: dict[str, float] = {}
@@ -92,7 +102,9 @@ def run_pipeline(
             "command": argv if argv is not None else sys.argv,
             "started_utc": started.isoformat(timespec="seconds"),
             "config": {
-                "name": pipeline.name, "input": pipeline.input, "seed": pipeline.seed,
+                "name": pipeline.name,
+                "input": pipeline.input,
+                "seed": pipeline.seed,
                 "steps": [s.model_dump(mode="json") for s in pipeline.steps],
             },
             "resolved_input": None if inp is None else str(inp),

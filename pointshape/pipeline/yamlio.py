@@ -21,9 +21,7 @@ def _walk(node: yaml.Node, path: tuple[Any, ...], lines: Lines, source: str) -> 
         for key_node, value_node in node.value:
             key = key_node.value
             if key in seen:
-                raise ConfigError(
-                    f"{source}:{key_node.start_mark.line + 1}: duplicate key {key!r}"
-                )
+                raise ConfigError(f"{source}:{key_node.start_mark.line + 1}: duplicate key {key!r}")
             seen.add(key)
             lines[path + (key,)] = key_node.start_mark.line + 1
             _walk(value_node, path + (key,), lines, source)
@@ -78,7 +76,9 @@ def load_mapping(path: str | Path) -> tuple[dict[str, Any], Lines]:
     """Like :func:`load_yaml` but the document must be a mapping."""
     data, lines = load_yaml(path)
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}:1: expected a mapping of keys to values, got {type(data).__name__}")
+        raise ConfigError(
+            f"{path}:1: expected a mapping of keys to values, got {type(data).__name__}"
+        )
     return data, lines
 
 
@@ -111,8 +111,9 @@ def line_of(lines: Lines, loc: tuple[Any, ...]) -> int | None:
     return None
 
 
-def format_validation_error(exc, source: str, lines: Lines, data: Any,
-                            tag: str = "op") -> list[str]:
+def format_validation_error(
+    exc, source: str, lines: Lines, data: Any, tag: str = "op"
+) -> list[str]:
     """Turn a pydantic ``ValidationError`` into ``file:line: key.path: message`` lines.
 
     Pydantic inserts the discriminator tag (the value of the key ``tag``: a pipeline

@@ -24,7 +24,8 @@ def foundation_pipeline(tmp_path, pipelines_dir, datasets):
     p.parent.mkdir()
     p.write_text(
         f"name: found\ninput: {datasets / 'wine_bottle' / 'recording.txt'}\nsteps:\n"
-        f"  - op: read_tracker\n    device: {pipelines_dir.parent / 'configs/devices/polhemus_liberty.yaml'}\n"
+        f"  - op: read_tracker\n"
+        f"    device: {pipelines_dir.parent / 'configs/devices/polhemus_liberty.yaml'}\n"
         "    units: cm\n    sample_rate_hz: 15\n"
         "  - op: filter_outliers\n    std_ratio: 3.0\n"
         "  - op: export_cloud\n    formats: [ply, pcd]\n"
@@ -40,7 +41,11 @@ def test_run_writes_result_manifest_and_exports(capsys, tmp_path, foundation_pip
     result = json.loads((out / "result.json").read_text())
     assert result["n_points"] == 1800 and result["n_outliers"] > 0
     manifest = json.loads((out / "manifest.json").read_text())
-    assert set(manifest["step_seconds"]) == {"0:read_tracker", "1:filter_outliers", "2:export_cloud"}
+    assert set(manifest["step_seconds"]) == {
+        "0:read_tracker",
+        "1:filter_outliers",
+        "2:export_cloud",
+    }
     assert any(k.endswith("recording.txt") for k in manifest["inputs_sha256"])
     assert manifest["config"]["steps"][1]["std_ratio"] == 3.0
     assert "numpy" in manifest["versions"]
@@ -81,8 +86,9 @@ def test_bad_input_file_exit_2_names_file_and_line(capsys, tmp_path, foundation_
     lines = (datasets / "wine_bottle" / "recording.txt").read_bytes().split(b"\r\n")
     lines[6] = b"01    19.5 abc 24.9 21.4 -65.1 -179.9"
     rec.write_bytes(b"\r\n".join(lines))
-    code, out, err = _run(capsys, "run", str(foundation_pipeline), "--input", str(rec),
-                          "--out", str(tmp_path / "o"))
+    code, out, err = _run(
+        capsys, "run", str(foundation_pipeline), "--input", str(rec), "--out", str(tmp_path / "o")
+    )
     assert code == 2
     assert err.startswith(f"error: {rec}:7:"), err
     assert len(err.strip().splitlines()) == 1
@@ -99,25 +105,49 @@ def test_missing_input_and_bad_option(capsys, tmp_path, foundation_pipeline):
 
 def test_set_override_reaches_the_step(capsys, tmp_path, foundation_pipeline):
     out = tmp_path / "run"
-    code, _, err = _run(capsys, "run", str(foundation_pipeline), "--out", str(out),
-                        "--set", "filter_outliers.std_ratio=0.5")
+    code, _, err = _run(
+        capsys,
+        "run",
+        str(foundation_pipeline),
+        "--out",
+        str(out),
+        "--set",
+        "filter_outliers.std_ratio=0.5",
+    )
     assert code == 0, err
     tight = json.loads((out / "result.json").read_text())["n_outliers"]
-    code, _, _ = _run(capsys, "run", str(foundation_pipeline), "--out", str(out),
-                      "--set", "filter_outliers.std_ratio=5")
+    code, _, _ = _run(
+        capsys,
+        "run",
+        str(foundation_pipeline),
+        "--out",
+        str(out),
+        "--set",
+        "filter_outliers.std_ratio=5",
+    )
     loose = json.loads((out / "result.json").read_text())["n_outliers"]
     assert tight > loose
-    code, _, err = _run(capsys, "run", str(foundation_pipeline), "--set", "filter_outliers.std_ratio=-1")
+    code, _, err = _run(
+        capsys, "run", str(foundation_pipeline), "--set", "filter_outliers.std_ratio=-1"
+    )
     assert code == 2 and "--set" not in err and "std_ratio" in err
 
 
-def test_refuses_to_write_into_input_folder_or_user_folder(capsys, tmp_path, foundation_pipeline,
-                                                           datasets):
+def test_refuses_to_write_into_input_folder_or_user_folder(
+    capsys, tmp_path, foundation_pipeline, datasets
+):
     data = tmp_path / "data"
     data.mkdir()
     shutil.copy(datasets / "wine_bottle" / "recording.txt", data / "rec.txt")
-    code, _, err = _run(capsys, "run", str(foundation_pipeline), "--input", str(data / "rec.txt"),
-                        "--out", str(data / "out"))
+    code, _, err = _run(
+        capsys,
+        "run",
+        str(foundation_pipeline),
+        "--input",
+        str(data / "rec.txt"),
+        "--out",
+        str(data / "out"),
+    )
     assert code == 2 and "folder of input" in err
     assert sorted(p.name for p in data.iterdir()) == ["rec.txt"]
     mine = tmp_path / "mine"

@@ -48,8 +48,9 @@ class ExportCloudParams(StepParams):
     op: Literal["export_cloud"] = "export_cloud"
     cloud: str = "points"
     name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$", description="file stem")
-    formats: list[Literal["ply", "pcd", "xyz"]] = Field(default_factory=lambda: ["ply", "pcd"],
-                                                        min_length=1)
+    formats: list[Literal["ply", "pcd", "xyz"]] = Field(
+        default_factory=lambda: ["ply", "pcd"], min_length=1
+    )
 
 
 @register_step(ExportCloudParams)
@@ -58,5 +59,7 @@ def export_cloud(ctx: RunContext, p: ExportCloudParams) -> None:
     stem = p.name or p.cloud
     for fmt in p.formats:
         write_cloud(ctx.output(f"{stem}.{fmt}"), pcd)
-    ctx.result.setdefault("exports", {})[stem] = {"n_points": n_points(pcd),
-                                                  "formats": list(p.formats)}
+    ctx.result.setdefault("exports", {})[stem] = {
+        "n_points": n_points(pcd),
+        "formats": list(p.formats),
+    }
