@@ -106,20 +106,22 @@ def test_liberty_binary_1m_records(benchmark, files):
 
 
 _RSS_SCRIPT = """
-import json, resource, sys, time
+import json, sys, time
 import numpy as np
 from pointshape.io.liberty import read_liberty_ascii
-def rss_mb():
+def status_mb(key):
     with open("/proc/self/status") as fh:
         for line in fh:
-            if line.startswith("VmRSS:"):
+            if line.startswith(key + ":"):
                 return int(line.split()[1]) / 1024
-before = rss_mb()
+before = status_mb("VmRSS")
 t0 = time.perf_counter()
 c0 = time.process_time()
 rec = read_liberty_ascii(sys.argv[1], "cm", sample_rate_hz=240.0)
 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+# VmHWM, not ru_maxrss: Linux keeps ru_maxrss across execve, so a child forked from a big
+# pytest process would report the parent's peak.
+peak = status_mb("VmHWM")
 print(json.dumps({"rss_before_mb": before, "peak_rss_mb": peak, "n": len(rec),
                   "wall_s": wall, "cpu_s": cpu}))
 """
