@@ -62,7 +62,7 @@ def run(
         parts.append(f"{report.result['n_outliers']} outliers")
     if "primitives" in report.result:
         kinds = ", ".join(p["type"] for p in report.result["primitives"]) or "none"
-        parts.append(f"{n_prims} primitives ({kinds})")
+        parts.append(f"{n_prims} primitive{'' if n_prims == 1 else 's'} ({kinds})")
     parts.append(f"{len(report.step_seconds)} steps in {total:.2f} s")
     typer.echo(f"{pipe.name}: {', '.join(parts)}")
     typer.echo(f"results in {report.out_dir}/ (result.json, manifest.json, renders and exports)")
