@@ -73,3 +73,19 @@ steps:
     image: ../datasets/wine_bottle/stereo/bottle/left.png
     recording: ../datasets/wine_bottle/recording.txt
     units: cm
+  # --- horopter (paper V-A, Fig. 9): the verged pair keeps only what is nearer than the
+  # fixation point (the bottle), the background goes black --------------------------------
+  - op: read_stereo
+    id: verged
+    left: stereo/bottle_verged/left.png
+    right: stereo/bottle_verged/right.png
+    rig: stereo/bottle_verged/rig.json
+    rectify: true
+  - op: disparity
+    id: verged_disparity
+    method: sgbm
+    num_disparities: 144
+  - op: horopter                # fixation distance from the rig (vergence)
+  - op: export_image
+    image: segmented
+    name: horopter_segmented
