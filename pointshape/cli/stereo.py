@@ -124,7 +124,15 @@ def evaluate_disparity_cmd(
     if not known.any():
         raise DataFormatError("the ground truth has no known pixel (all 0, NaN or inf)", path=gt)
     if ndisp is None:
-        ndisp = int(math.ceil((float(truth[known].max()) + 1.0) / 16.0) * 16)
+        d_max = float(truth[known].max())
+        if not 0 < d_max < img_l.shape[1]:
+            # a float ground truth may hold any number; a range wider than the image (or
+            # none at all) cannot come from a disparity map of this pair
+            raise DataFormatError(
+                f"the ground truth's largest disparity is {d_max:g} px, outside (0, "
+                f"{img_l.shape[1]}) for a {img_l.shape[1]}-pixel-wide pair (wrong --gt-scale, "
+                "or not a disparity map?); give --ndisp", path=gt)
+        ndisp = int(math.ceil((d_max + 1.0) / 16.0) * 16)
     elif ndisp <= 0 or ndisp % 16:
         raise typer.BadParameter(f"must be a positive multiple of 16, got {ndisp}",
                                  param_hint="--ndisp")

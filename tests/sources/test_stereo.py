@@ -362,6 +362,12 @@ def test_cli_evaluate_disparity_bad_input(motorcycle_files, tmp_path, capsys):
     assert main([*args, str(f / "left.png"), str(f / "right.png"), str(f / "gt.npy"),
                  "--ndisp", "50"]) == 2
     assert "multiple of 16" in capsys.readouterr().err
+    for name, value in (("gt_huge.npy", 1e30), ("gt_negative.npy", -5.0)):
+        np.save(tmp_path / name, np.full(np.load(f / "gt.npy").shape, value, np.float32))
+        assert main([*args, str(f / "left.png"), str(f / "right.png"),
+                     str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert f"{name}: the ground truth's largest disparity" in err and "--ndisp" in err
     (tmp_path / "broken.png").write_bytes(b"\x89PNG broken")
     assert main([*args, str(tmp_path / "broken.png"), str(f / "right.png"),
                  str(f / "gt.npy")]) == 2
