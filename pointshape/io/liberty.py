@@ -240,7 +240,8 @@ def euler_deg_from_quaternion(q: np.typing.ArrayLike) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
     if q.shape[0] == 0:
         return np.zeros((0, 3))
-    return Rotation.from_quat(q, scalar_first=True).as_euler("ZYX", degrees=True)
+    # (w, x, y, z) -> scipy's (x, y, z, w); ``scalar_first=`` needs SciPy >= 1.14, we allow 1.11
+    return Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_euler("ZYX", degrees=True)
 
 
 def quaternion_from_euler_deg(euler_deg: np.typing.ArrayLike) -> np.ndarray:
@@ -261,7 +262,7 @@ def quaternion_from_euler_deg(euler_deg: np.typing.ArrayLike) -> np.ndarray:
     e = np.asarray(euler_deg, dtype=np.float64).reshape(-1, 3)
     if e.shape[0] == 0:
         return np.zeros((0, 4))
-    q = Rotation.from_euler("ZYX", e, degrees=True).as_quat(scalar_first=True)
+    q = Rotation.from_euler("ZYX", e, degrees=True).as_quat()[:, [3, 0, 1, 2]]
     q[q[:, 0] < 0] *= -1.0
     return q
 
