@@ -335,10 +335,11 @@ def calibrate_stereo(
     if len(used) < min_views:
         listed = "; ".join(f"{s['view']}: {s['reason']}" for s in skipped[:5])
         more = f" (and {len(skipped) - 5} more)" if len(skipped) > 5 else ""
+        why = (f"; skipped: {listed}{more}. Check --board (inner corners, columns x rows) "
+               "and the images" if skipped else "; add views")
         raise InputError(
             f"the {cols}x{rows} chessboard was found in both images of {len(used)} of "
-            f"{len(pairs)} pairs, need at least {min_views}; skipped: {listed}{more}. "
-            "Check --board (inner corners, columns x rows) and the images")
+            f"{len(pairs)} pairs, need at least {min_views}{why}")
     objs = [obj] * len(used)
     mono_flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
     rms_l, K1, D1, _, _ = cv2.calibrateCamera(objs, left_pts, size, None, None, flags=mono_flags)

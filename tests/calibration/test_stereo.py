@@ -121,6 +121,13 @@ def test_no_board_in_any_view(tmp_path):
         calibrate_stereo([])
 
 
+def test_too_few_views_without_a_skipped_one(sample_dir):
+    # every view found, just too few: the message says so and lists no empty 'skipped:'
+    pairs, _ = find_stereo_pairs(sample_dir)
+    with pytest.raises(InputError, match=r"1 of 1 pairs, need at least 3; add views$"):
+        calibrate_stereo(pairs[:1])
+
+
 def test_bad_images(sample_dir, tmp_path):
     small = write_image(tmp_path / "small.png", np.zeros((240, 320), np.uint8))
     with pytest.raises(DataFormatError, match="same size"):
