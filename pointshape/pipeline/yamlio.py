@@ -19,6 +19,8 @@ def _walk(node: yaml.Node, path: tuple[Any, ...], lines: Lines, source: str) -> 
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()
         for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                continue  # a list or mapping as key: the constructor rejects it with its line
             key = key_node.value
             if key in seen:
                 raise ConfigError(f"{source}:{key_node.start_mark.line + 1}: duplicate key {key!r}")

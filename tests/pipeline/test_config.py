@@ -71,6 +71,8 @@ def test_wrong_type_and_missing_steps(tmp_path):
         ("- just\n- a list\n", "expected a mapping"),
         ("name: a\nname: b\nsteps: []\n", r"p.yaml:2: duplicate key 'name'"),
         ("name: a\nsteps: !!python/object:os.system ls\n", "invalid YAML"),
+        ("name: a\nsteps:\n  - op: filter_outliers\n    [a]: 1\n", r"p.yaml:4: invalid YAML"),
+        ("? {a: 1}\n: 2\n", r"p.yaml:1: invalid YAML"),
     ],
 )
 def test_bad_yaml(tmp_path, text, message):
