@@ -34,6 +34,8 @@ kind, training seed, number of shapes and protocol; the shipped ones
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
@@ -448,9 +450,13 @@ class ShapeClassifier:
         if not path.is_file():
             raise DataFormatError("classifier model not found", path=path)
         try:
-            with np.load(path, allow_pickle=False) as z:
+            z = np.load(path, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile):
+                raise ValueError("a single .npy array, not an .npz archive")
+            with z:
                 data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            # empty, truncated or corrupt archives raise EOFError / BadZipFile / zlib.error
             raise DataFormatError(f"not a classifier .npz file ({exc})", path=path) from None
         try:
             if int(data["format"]) != MODEL_FORMAT:

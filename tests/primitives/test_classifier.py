@@ -223,6 +223,15 @@ def test_load_bad_files(tmp_path, paper):
     (tmp_path / "text.npz").write_text("hello")
     with pytest.raises(DataFormatError, match="not a classifier"):
         ShapeClassifier.load(tmp_path / "text.npz")
+    # empty, truncated, or a single .npy array under an .npz name: errors, not crashes
+    (tmp_path / "empty.npz").write_bytes(b"")
+    good = paper.save(tmp_path / "good.npz").read_bytes()
+    (tmp_path / "truncated.npz").write_bytes(good[: len(good) // 2])
+    np.save(tmp_path / "array.npy", np.zeros(3))
+    (tmp_path / "array.npy").rename(tmp_path / "array.npz")
+    for name in ("empty.npz", "truncated.npz", "array.npz"):
+        with pytest.raises(DataFormatError, match="not a classifier"):
+            ShapeClassifier.load(tmp_path / name)
     np.savez(tmp_path / "partial.npz", format=np.array(1), features=np.array("paper"))
     with pytest.raises(DataFormatError, match="lacks key"):
         ShapeClassifier.load(tmp_path / "partial.npz")
