@@ -63,6 +63,22 @@ def find_tracker_file(folder: str | Path) -> Path:
                           path=folder)
 
 
+def check_sensor_offset_m(v: list[float] | None) -> list[float] | None:
+    """Validate a sensor -> skin offset (metres, a few mm); ``None`` passes.
+
+    The one check of the device file and the ``read_tracker`` step (a pydantic validator:
+    raises ``ValueError``).
+    """
+    if v is None:
+        return v
+    if len(v) != 3 or not np.all(np.isfinite(v)):
+        raise ValueError(f"expected 3 finite numbers (metres), got {v}")
+    if np.linalg.norm(v) > 0.1:
+        raise ValueError(f"offset of {np.linalg.norm(v):.3f} m is not a few mm: "
+                         "give it in metres")
+    return v
+
+
 class DeviceConfig(BaseModel):
     """A tracker device file.
 
@@ -124,14 +140,7 @@ class DeviceConfig(BaseModel):
     @field_validator("sensor_offset_m")
     @classmethod
     def _offset(cls, v: list[float] | None) -> list[float] | None:
-        if v is None:
-            return v
-        if len(v) != 3 or not np.all(np.isfinite(v)):
-            raise ValueError(f"expected 3 finite numbers (metres), got {v}")
-        if np.linalg.norm(v) > 0.1:
-            raise ValueError(f"offset of {np.linalg.norm(v):.3f} m is not a few mm: "
-                             "give it in metres")
-        return v
+        return check_sensor_offset_m(v)
 
     @property
     def tracker2world_matrix(self) -> np.ndarray:

@@ -118,3 +118,16 @@ def test_yaml_line_map(tmp_path):
     data, lines = load_yaml(p)
     assert data["steps"][0]["k"] == 1
     assert lines[("steps", 0, "k")] == 4 and lines[("steps", 0)] == 3
+
+
+@pytest.mark.parametrize(
+    ("offset", "message"),
+    [("[0, 0, 6]", "6.000 m is not a few mm"), ("[0, 0, .nan]", "expected 3 finite numbers")],
+)
+def test_read_tracker_offset_checked_like_the_device_file(tmp_path, offset, message):
+    head = "name: demo\nsteps:\n  - op: read_tracker\n"
+    p = _write(tmp_path, f"{head}    sensor_offset_m: {offset}\n")
+    with pytest.raises(ConfigError, match=rf"p.yaml:4: steps.0.sensor_offset_m: .*{message}"):
+        load_pipeline(p)
+    p = _write(tmp_path, f"{head}    sensor_offset_m: [0.0, 0.0, 0.006]\n")
+    assert load_pipeline(p).steps[0].sensor_offset_m == [0.0, 0.0, 0.006]

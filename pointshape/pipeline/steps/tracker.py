@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import StepParams, register_step
@@ -26,6 +26,13 @@ class ReadTrackerParams(StepParams):
         None, min_length=3, max_length=3,
         description="sensor -> skin contact in the sensor frame, m; None: the device's")
     output: str = Field("points", min_length=1, description="name of the cloud made")
+
+    @field_validator("sensor_offset_m")
+    @classmethod
+    def _offset(cls, v: list[float] | None) -> list[float] | None:
+        from pointshape.io.tracker import check_sensor_offset_m
+
+        return check_sensor_offset_m(v)
 
 
 @register_step(ReadTrackerParams)
