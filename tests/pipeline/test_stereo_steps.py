@@ -122,6 +122,8 @@ def test_step_config_errors(tmp_path):
         _pipeline([{"op": "disparity", "num_disparities": 50}], folder)
     with pytest.raises(ConfigError, match="unknown key"):
         _pipeline([{"op": "horopter", "distance": 2}], folder)
+    with pytest.raises(ConfigError, match=r"median_size.*odd number >= 3, got 4"):
+        _pipeline([{"op": "horopter", "median_size": 4}], folder)
     with pytest.raises(ConfigError, match="image"):
         _pipeline([{"op": "export_image", "image": "depth"}], folder)
 

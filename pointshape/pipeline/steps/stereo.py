@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from pointshape.errors import ConfigError
 from pointshape.pipeline.context import RunContext
@@ -206,8 +206,16 @@ class HoropterParams(StepParams):
     fixation_distance_m: float | None = Field(None, gt=0, le=1e4,
                                               description="default: from the rig")
     surface: Literal["vieth_mueller", "fronto_parallel"] = "vieth_mueller"
-    median_size: int = Field(5, ge=0, le=51)
+    median_size: int = Field(5, ge=0, le=51, description="0 or 1 = off, else odd")
     min_region_px: int = Field(100, ge=0)
+
+    @field_validator("median_size")
+    @classmethod
+    def _odd(cls, v: int) -> int:
+        # checked here too (horopter_mask checks it), so the error names the file, line, key
+        if v > 1 and v % 2 == 0:
+            raise ValueError(f"median_size must be 0, 1 or an odd number >= 3, got {v}")
+        return v
 
 
 @register_step(HoropterParams)
