@@ -739,9 +739,12 @@ def reprojection_error_vs_n(
     -------
     ErrorCurve
     """
+    # shapes and NaN checked once here: inside the loop below an InputError means a
+    # degenerate subset and is retried, so a bad array would end in a misleading message
+    residuals(np.eye(4), tracker_points, camera_points)
     tracker = np.asarray(tracker_points, dtype=np.float64)
     camera = np.asarray(camera_points, dtype=np.float64)
-    n_pairs = tracker.shape[0] if tracker.ndim == 2 else 0
+    n_pairs = tracker.shape[0]
     if n_pairs < 3:
         raise InputError(f"Expected at least 3 pairs for the error curve, got {n_pairs}")
     if evaluate not in ("all", "held_out"):

@@ -147,6 +147,12 @@ def test_error_curve_bad_input(observed):
     with pytest.raises(InputError, match="at least 3 pairs"):
         reprojection_error_vs_n(p.tracker[:2], p.camera[:2], p.uv_left[:2], p.uv_right[:2],
                                 session.rig)
+    nan_tracker = p.tracker.copy()
+    nan_tracker[4, 1] = np.nan
+    with pytest.raises(InputError, match=r"NaN or inf in 1 rows \(first: row 4\)"):
+        reprojection_error_vs_n(nan_tracker, p.camera, p.uv_left, p.uv_right, session.rig)
+    with pytest.raises(InputError, match="as many src as dst"):
+        reprojection_error_vs_n(p.tracker, p.camera[:-1], p.uv_left, p.uv_right, session.rig)
 
 
 def test_reprojection_errors_exact():
