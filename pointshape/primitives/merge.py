@@ -508,6 +508,14 @@ class PrimitiveMerger:
             idx = idx[keep]
             # Components: those whose points went mostly into this primitive.
             own = [c for c in p.components if np.mean(point_labels[labels == c] == i) >= 0.5]
+            if p.type == "cylinder" and len(idx):
+                # the final points (assigned through the extended surface, then trimmed)
+                # set the axis segment: height = their extent along the axis, centre = its
+                # midpoint (DESIGN.md), as fit_cylinder does for the points it was fitted to
+                t = (X[idx] - p.center) @ p.axis
+                tmin, tmax = float(t.min()), float(t.max())
+                p = replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax),
+                            height=tmax - tmin)
             r = p.residuals(X[idx])
             final.append(replace(p, components=sorted(own or p.components), n_points=len(idx),
                                  rms=float(np.sqrt(np.mean(r * r))) if len(idx) else p.rms))

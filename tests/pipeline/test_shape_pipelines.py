@@ -97,6 +97,20 @@ def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
         assert 0.037 < mug["radius"] < 0.046
         assert 0.07 < mug["height"] < 0.13
         assert np.linalg.norm(np.subtract(mug["center"], mugs[0]["center"])) < 0.03
+    # DESIGN.md: a cylinder's centre is the midpoint of its axis segment, whose length is
+    # the height: the extent along the axis of the points labelled with it
+    import open3d as o3d
+
+    pcd = o3d.t.io.read_point_cloud(str(report.out_dir / "labelled.ply"))
+    xyz = pcd.point.positions.numpy().astype(np.float64)
+    labels = pcd.point["label"].numpy().ravel()
+    for i, p in enumerate(prims):
+        if p["type"] != "cylinder":
+            continue
+        t = (xyz[labels == i] - p["center"]) @ np.asarray(p["axis"])
+        assert len(t) == p["n_points"]
+        assert abs(0.5 * (t.min() + t.max())) < 1e-4
+        assert p["height"] == pytest.approx(t.max() - t.min(), abs=1e-4)
     assert report.result["n_points_read"] == 209280
     assert 3000 < report.result["n_points"] < 6000  # crop + 8 mm voxels
 
