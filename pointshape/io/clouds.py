@@ -18,9 +18,80 @@ READ_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".txt", ".csv", ".pts")
 WRITE_SUFFIXES = (".ply", ".pcd", ".xyz")
 
 
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2,
+              "int16": 2, "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4,
+              "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _check_complete(path: Path) -> None:
+    """Raise if a PLY or PCD file holds fewer points than its header declares.
+
+    Open3D reads a truncated file without raising and fills the missing points with
+    uninitialised memory, so the header is checked against the data here first.
+    """
+    data = path.read_bytes()
+    suffix = path.suffix.lower()
+    if suffix == ".pcd":
+        end = data.find(b"\nDATA ")
+        if end < 0:
+            return  # no header: Open3D's own error (no points) follows
+        stop = data.find(b"\n", end + 1)
+        stop = len(data) if stop < 0 else stop + 1
+        header = dict(ln.split(None, 1) for ln in data[:stop].decode("ascii", "replace")
+                      .splitlines() if ln.strip() and not ln.startswith("#")
+                      and len(ln.split(None, 1)) == 2)
+        try:
+            n = int(header["POINTS"])
+            sizes = [int(a) * int(b) for a, b in zip(header["SIZE"].split(),
+                                                      header.get("COUNT", "").split()
+                                                      or ["1"] * len(header["SIZE"].split()),
+                                                      strict=True)]
+        except (KeyError, ValueError):
+            return
+        kind, body = header["DATA"].strip(), data[stop:]
+        if kind == "ascii":
+            have = sum(1 for ln in body.splitlines() if ln.strip())
+        elif kind == "binary":
+            have = len(body) // max(sum(sizes), 1)
+        else:
+            return  # binary_compressed carries its own sizes
+    elif suffix == ".ply":
+        end = data.find(b"end_header")
+        if not data.startswith(b"ply") or end < 0:
+            return
+        stop = data.find(b"\n", end)
+        stop = len(data) if stop < 0 else stop + 1
+        fmt, elements = "", []  # (name, count, row bytes or None when a list property)
+        for ln in data[:stop].decode("ascii", "replace").splitlines():
+            t = ln.split()
+            if t[:1] == ["format"] and len(t) > 1:
+                fmt = t[1]
+            elif t[:1] == ["element"] and len(t) == 3 and t[2].isdigit():
+                elements.append([t[1], int(t[2]), 0])
+            elif t[:1] == ["property"] and elements and elements[-1][2] is not None:
+                size = _PLY_SIZES.get(t[1]) if len(t) == 3 else None
+                elements[-1][2] = None if size is None else elements[-1][2] + size
+        if not elements or elements[0][0] != "vertex":
+            return
+        n, body = elements[0][1], data[stop:]
+        if fmt == "ascii":
+            have = sum(1 for ln in body.splitlines() if ln.strip())
+            n = sum(e[1] for e in elements)
+        elif fmt.startswith("binary") and elements[0][2]:
+            have = len(body) // elements[0][2]
+        else:
+            return
+    else:
+        return
+    if have < n:
+        raise DataFormatError(f"truncated: the header declares {n} points (rows), the file "
+                              f"holds {have}", path=path)
+
+
 def _read_open3d(path: Path):
     import open3d as o3d
 
+    _check_complete(path)
     pcd = o3d.t.io.read_point_cloud(str(path))
     if "positions" not in pcd.point or pcd.point.positions.shape[0] == 0:
         raise DataFormatError("no points could be read (empty or not a point cloud)", path=path)

@@ -61,3 +61,30 @@ def test_pcd_keeps_multicolumn_attributes_as_columns(tmp_path):
     write_cloud(tmp_path / "c.pcd", to_cloud(pts, orientation=orient))
     back = o3d.t.io.read_point_cloud(str(tmp_path / "c.pcd"))
     np.testing.assert_allclose(back.point["orientation_2"].numpy()[:, 0], orient[:, 2])
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".pcd"])
+def test_truncated_binary_file_is_an_error_not_garbage(tmp_path, suffix):
+    # Open3D reads a truncated file without raising and fills the rest with whatever
+    # memory held: the header's point count is checked against the data.
+    whole = write_cloud(tmp_path / f"c{suffix}", to_cloud(np.ones((50, 3))))
+    cut = tmp_path / f"cut{suffix}"
+    cut.write_bytes(whole.read_bytes()[:-10])
+    with pytest.raises(DataFormatError, match=r"truncated: the header declares 50 points.*49"):
+        read_cloud(cut)
+    assert points_of(read_cloud(whole)).shape == (50, 3)
+
+
+@pytest.mark.parametrize(
+    ("name", "text"),
+    [
+        ("a.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                  "property float z\nend_header\n0 0 0\n1 1 1\n"),
+        ("a.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\n"
+                  "HEIGHT 1\nPOINTS 3\nDATA ascii\n0 0 0\n1 1 1\n"),
+    ],
+)
+def test_truncated_ascii_file_is_an_error(tmp_path, name, text):
+    (tmp_path / name).write_text(text)
+    with pytest.raises(DataFormatError, match=r"declares 3 points \(rows\), the file holds 2"):
+        read_cloud(tmp_path / name)
