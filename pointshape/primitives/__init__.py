@@ -6,7 +6,7 @@ Public API (re-exported here)::
     prims = retrieve_shapes(points).primitives   # whole spheres, cylinders, planes
     clf = ShapeClassifier.load_default(features="extended")
     clf.predict_proba(points)           # (3,) posterior over clf.classes_
-    match_all(np.cov(points.T))         # {"sphere": CovarianceMatch, ...}: d_Psi, R, scale
+    match_all(np.cov(points.T, bias=True))  # {"sphere": CovarianceMatch, ...}: d_Psi, R, scale
 """
 
 from pointshape.primitives.classifier import (

@@ -129,7 +129,9 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
         except InputError:
             posterior = {}
     try:
-        matches = match_all(np.cov(points.T))
+        # population covariance, as the features and the ideal covariances (sum / N):
+        # np.cov's N - 1 would inflate every scale by sqrt(N / (N - 1))
+        matches = match_all(np.cov(points.T, bias=True))
     except InputError:
         return replace(prim, posterior=posterior)
     own = matches[prim.type]

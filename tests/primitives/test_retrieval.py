@@ -195,3 +195,20 @@ def test_a_volume_cannot_be_classified():
     assert res.primitives == []
     assert np.all(res.labels_ == -1)
     assert res.to_json()["primitives"] == []
+
+
+def test_covariance_match_scale_uses_the_population_covariance():
+    # 40 evenly spread points on a 50 mm sphere: their covariance (sum / N) is (r^2/3) I to
+    # 0.1 %, so the matched scale is the radius; np.cov's N - 1 would give 1.3 % more
+    from pointshape.primitives.model import Primitive
+    from pointshape.primitives.retrieval import describe_primitive
+
+    n = 40
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = np.pi * (3 - np.sqrt(5)) * i
+    rho = np.sqrt(1 - z * z)
+    pts = 0.05 * np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+    q = describe_primitive(Primitive("sphere", center=np.zeros(3), radius=0.05), pts)
+    np.testing.assert_allclose(q.scale, 0.05, rtol=1e-3)
+    assert q.distances["sphere"] < 0.02
