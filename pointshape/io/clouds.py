@@ -107,32 +107,61 @@ def _read_open3d(path: Path):
     return to_cloud(pts, **attrs)
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _looks_like_tracker_recording(fields: list[list[str]]) -> bool:
+    """Seven columns whose first holds a few small station numbers: a Liberty recording."""
+    if not fields or any(len(f) != 7 for f in fields):
+        return False
+    first = {f[0] for f in fields}
+    stations = len(first) <= 8 and all(t.isdigit() for t in first)
+    return stations and (len(first) > 1 or any(t.startswith("0") for t in first))
+
+
 def _read_text(path: Path):
     text = path.read_text(encoding="utf-8", errors="replace")
     delim = "," if path.suffix == ".csv" else None
     rows = []
+    seen_first = False
+    sample: list[list[str]] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
         fields = s.split(delim)
-        try:
-            values = [float(f) for f in fields[:3]]
-        except ValueError:
-            if not rows:  # a header line
-                continue
-            raise DataFormatError(
-                f"expected three numbers x y z, got {s[:60]!r}", path=path, line=lineno
-            ) from None
-        if len(values) < 3:
+        if len(sample) < 50:
+            sample.append(fields)
+        is_header = not seen_first and not any(_is_number(f) for f in fields[:3])
+        seen_first = True
+        if is_header:  # only the first line may be a header (x y z / x,y,z), and no numbers in it
+            continue
+        if len(fields) < 3:
             raise DataFormatError(
                 f"expected at least 3 columns x y z, got {len(fields)}", path=path, line=lineno
             )
+        try:
+            values = [float(f) for f in fields[:3]]
+        except ValueError:
+            raise DataFormatError(
+                f"expected three numbers x y z, got {s[:60]!r}", path=path, line=lineno
+            ) from None
         if not all(np.isfinite(values)):
             raise DataFormatError(f"non-finite coordinate in {s[:60]!r}", path=path, line=lineno)
         rows.append(values)
     if not rows:
         raise DataFormatError("no points found", path=path)
+    if _looks_like_tracker_recording(sample):
+        raise DataFormatError(
+            "this looks like a tracker recording (7 columns, the first a station number), not "
+            "a point cloud: read it with pipelines/tactile_shape.yaml or pointshape.read_tracker",
+            path=path,
+        )
     return to_cloud(np.asarray(rows))
 
 

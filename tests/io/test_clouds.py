@@ -88,3 +88,24 @@ def test_truncated_ascii_file_is_an_error(tmp_path, name, text):
     (tmp_path / name).write_text(text)
     with pytest.raises(DataFormatError, match=r"declares 3 points \(rows\), the file holds 2"):
         read_cloud(tmp_path / name)
+
+
+def test_tracker_recording_is_not_read_as_a_cloud(tmp_path, datasets):
+    p = tmp_path / "rec.txt"
+    p.write_bytes((datasets / "wine_bottle" / "recording.txt").read_bytes())
+    with pytest.raises(DataFormatError, match="looks like a tracker recording"):
+        read_cloud(p)
+    # Seven numeric columns that are not station numbers are a cloud (e.g. x y z r g b a).
+    q = tmp_path / "xyzrgba.txt"
+    q.write_text("0.1 0.2 0.3 255 0 0 255\n0.4 0.5 0.6 0 255 0 255\n0.7 0.8 0.9 0 0 255 255\n")
+    assert points_of(read_cloud(q)).shape == (3, 3)
+
+
+def test_only_the_first_line_may_be_a_header(tmp_path):
+    p = tmp_path / "c.xyz"
+    p.write_text("1 2 x\n4 5 6\n")
+    with pytest.raises(DataFormatError, match=r"c.xyz:1: expected three numbers"):
+        read_cloud(p)
+    p.write_text("x y z\nu v w\n4 5 6\n")
+    with pytest.raises(DataFormatError, match=r"c.xyz:2: expected three numbers"):
+        read_cloud(p)
