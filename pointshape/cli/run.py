@@ -41,6 +41,10 @@ def run(
             metavar="KEY=VALUE",
         ),
     ] = None,
+    allow_input_folder: Annotated[
+        bool,
+        typer.Option(help="Allow --out inside the input's folder (never replaces user files)."),
+    ] = False,
 ) -> None:
     """Run a YAML pipeline; writes result.json, manifest.json, renders and exports."""
     from pointshape.errors import ConfigError
@@ -51,7 +55,12 @@ def run(
         raise ConfigError(f"--input {input}: no such file or folder")
     out_dir = out if out is not None else Path("outputs") / pipe.name
     report = run_pipeline(
-        pipe, out_dir, input_path=input, units=units.value if units else None, argv=sys.argv
+        pipe,
+        out_dir,
+        input_path=input,
+        units=units.value if units else None,
+        argv=sys.argv,
+        allow_input_folder=allow_input_folder,
     )
     n_prims = len(report.result.get("primitives", []))
     total = sum(report.step_seconds.values())

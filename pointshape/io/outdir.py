@@ -73,7 +73,7 @@ def check_output_dir(final: str | Path, inputs: Sequence[str | Path] = ()) -> Pa
         if _is_within(final, in_dir) or _is_within(in_dir, final):
             raise ConfigError(
                 f"output folder {final} would write into the folder of input {inp}; "
-                "choose another folder with --out"
+                "choose another folder with --out (or pass --allow-input-folder)"
             )
     if final.exists():
         if not final.is_dir():

@@ -70,8 +70,13 @@ def run_pipeline(
     input_path: str | Path | None = None,
     units: str | None = None,
     argv: list[str] | None = None,
+    allow_input_folder: bool = False,
 ) -> RunReport:
-    """Run ``pipeline``; the outputs appear in ``out_dir`` only if every step succeeds."""
+    """Run ``pipeline``; the outputs appear in ``out_dir`` only if every step succeeds.
+
+    ``out_dir`` may lie in the input's folder only with ``allow_input_folder=True``; a folder
+    pointshape did not make is never replaced.
+    """
     base_dir = pipeline.source.parent.resolve()
     if input_path is not None:
         inp: Path | None = Path(input_path).resolve()
@@ -81,7 +86,8 @@ def run_pipeline(
         inp = None
     registry = steps()
     started = datetime.now(UTC)
-    with staged_output_dir(out_dir, [inp] if inp is not None else []) as staging:
+    protected = [inp] if inp is not None and not allow_input_folder else []
+    with staged_output_dir(out_dir, protected) as staging:
         ctx = RunContext(
             base_dir=base_dir, out_dir=staging, input_path=inp, units=units, seed=pipeline.seed
         )
