@@ -15,6 +15,10 @@ import numpy as np
 
 from pointshape.errors import InputError
 
+#: Largest coordinate magnitude accepted (in any length unit): beyond it a file is corrupt or
+#: its unit is wrong, and covariances would overflow.
+MAX_COORDINATE = 1e9
+
 
 def _o3d():
     import open3d as o3d  # imported lazily: Open3D costs ~0.5 s to import
@@ -35,6 +39,12 @@ def check_points(
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise InputError(f"{name} contain NaN or inf in {int(bad.sum())} rows (first: row {first})")
+    if arr.size and np.abs(arr).max() > MAX_COORDINATE:
+        row = int(np.flatnonzero((np.abs(arr) > MAX_COORDINATE).any(axis=1))[0])
+        raise InputError(
+            f"{name} have a coordinate of magnitude {np.abs(arr).max():.3g} (row {row}), beyond "
+            f"{MAX_COORDINATE:.0e}: a corrupt file or a wrong unit"
+        )
     return arr
 
 

@@ -31,3 +31,8 @@ def test_check_points_errors_name_the_problem():
 def test_attribute_length_mismatch():
     with pytest.raises(InputError, match="attribute 'time' has 3 rows, expected 4"):
         to_cloud(np.zeros((4, 3)), time=np.zeros(3))
+
+
+def test_check_points_rejects_absurd_magnitudes():
+    with pytest.raises(InputError, match=r"magnitude 1e\+12 \(row 1\).*wrong unit"):
+        check_points([[0, 0, 0], [1e12, 0, 0]])

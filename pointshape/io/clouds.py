@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from pointshape.cloud import to_cloud
-from pointshape.errors import DataFormatError
+from pointshape.errors import DataFormatError, InputError
 
 READ_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".txt", ".csv", ".pts")
 WRITE_SUFFIXES = (".ply", ".pcd", ".xyz")
@@ -178,13 +178,18 @@ def read_cloud(path: str | Path):
         raise DataFormatError("file not found", path=path)
     suffix = path.suffix.lower()
     if suffix in (".ply", ".pcd", ".xyzn", ".pts"):
-        return _read_open3d(path)
-    if suffix in (".xyz", ".txt", ".csv"):
-        return _read_text(path)
-    raise DataFormatError(
-        f"unknown point-cloud suffix {suffix!r}: expected one of {', '.join(READ_SUFFIXES)}",
-        path=path,
-    )
+        reader = _read_open3d
+    elif suffix in (".xyz", ".txt", ".csv"):
+        reader = _read_text
+    else:
+        raise DataFormatError(
+            f"unknown point-cloud suffix {suffix!r}: expected one of {', '.join(READ_SUFFIXES)}",
+            path=path,
+        )
+    try:
+        return reader(path)
+    except InputError as exc:  # e.g. absurd coordinates: name the file
+        raise DataFormatError(str(exc), path=path) from None
 
 
 _PCD_NATIVE = ("positions", "normals", "colors")

@@ -109,3 +109,10 @@ def test_only_the_first_line_may_be_a_header(tmp_path):
     p.write_text("x y z\nu v w\n4 5 6\n")
     with pytest.raises(DataFormatError, match=r"c.xyz:2: expected three numbers"):
         read_cloud(p)
+
+
+def test_absurd_coordinates_are_a_format_error(tmp_path):
+    p = tmp_path / "huge.xyz"
+    p.write_text("1e200 0 0\n0 1 0\n0 0 1\n")
+    with pytest.raises(DataFormatError, match=r"huge.xyz: points have a coordinate of magnitude"):
+        read_cloud(p)
