@@ -2,10 +2,10 @@
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
-STAMP  := $(VENV)/.installed
 DEBS   := libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libegl1 libgl1 libgomp1
 # Set OPEN3D_EXTRA=cuda to install the CUDA `open3d` build instead of `open3d-cpu`.
 OPEN3D_EXTRA ?= cpu
+STAMP  := $(VENV)/.installed-$(OPEN3D_EXTRA)
 
 .PHONY: run test bench lint system-deps setup clean
 
@@ -39,10 +39,16 @@ system-deps:
 	  fi; \
 	fi
 
+# The two Open3D builds share one import folder: switching removes both, then installs one.
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
+	@if ls $(VENV)/.installed-* >/dev/null 2>&1 && [ ! -e $(STAMP) ]; then \
+	  echo "switching the Open3D build to '$(OPEN3D_EXTRA)'"; \
+	  $(PY) -m pip uninstall -q -y open3d open3d-cpu; rm -f $(VENV)/.installed-*; \
+	fi
 	$(PY) -m pip install -q -e ".[$(OPEN3D_EXTRA),dev]"
+	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 
 clean:
