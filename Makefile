@@ -20,6 +20,7 @@ bench: setup
 
 lint: setup
 	$(VENV)/bin/ruff check pointshape tests
+	$(VENV)/bin/ruff format --check pointshape tests
 
 setup: system-deps $(STAMP)
 

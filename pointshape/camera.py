@@ -15,6 +15,7 @@ def check_intrinsics(K: np.typing.ArrayLike, name: str = "K") -> np.ndarray:
     if not np.all(np.isfinite(K)):
         raise InputError(f"{name} contains NaN or inf")
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0.0, 0.0, 1.0]):
-        raise InputError(f"{name} is not a camera matrix (fx, fy > 0, last row [0, 0, 1]), "
-                         f"got {K.tolist()}")
+        raise InputError(
+            f"{name} is not a camera matrix (fx, fy > 0, last row [0, 0, 1]), got {K.tolist()}"
+        )
     return K

@@ -11,8 +11,9 @@ def test_every_advertised_name_resolves():
 
 
 def test_readme_example(datasets):
-    rec = pointshape.read_tracker(datasets / "wine_bottle" / "recording.txt", units="cm",
-                                  sample_rate_hz=15)
+    rec = pointshape.read_tracker(
+        datasets / "wine_bottle" / "recording.txt", units="cm", sample_rate_hz=15
+    )
     pcd = pointshape.recording_to_cloud(rec, sensor_offset_m=[0, 0, 0.006])
     shapes = pointshape.retrieve_shapes(pcd.point.positions.numpy())
     kinds = sorted(p.to_json()["type"] for p in shapes.primitives)
@@ -20,5 +21,6 @@ def test_readme_example(datasets):
     radii = sorted(p.to_json()["radius"] for p in shapes.primitives)
     np.testing.assert_allclose(radii, [0.015, 0.037], atol=0.0015)
     proba = pointshape.ShapeClassifier.load_default().predict_proba(
-        np.random.default_rng(0).normal(size=(500, 3)) * [0.05, 0.05, 0.001])
+        np.random.default_rng(0).normal(size=(500, 3)) * [0.05, 0.05, 0.001]
+    )
     assert proba.shape == (3,) and np.argmax(proba) == 2  # a flat patch is a plane

@@ -58,8 +58,9 @@ def test_frame_graph_chains_and_inverts():
     camera_left2world = _random_transform(rng)
     g = FrameGraph({"tracker2world": tracker2world, "camera_left2world": camera_left2world})
     tracker2camera = g.get("tracker", "camera_left")
-    np.testing.assert_allclose(tracker2camera, invert_transform(camera_left2world) @ tracker2world,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        tracker2camera, invert_transform(camera_left2world) @ tracker2world, atol=1e-12
+    )
     np.testing.assert_allclose(g.get("world", "world"), np.eye(4))
     with pytest.raises(ConfigError, match="no transform from frame 'tracker' to 'camera_right'"):
         g.get("tracker", "camera_right")

@@ -311,7 +311,7 @@ def _blobs(
         gv, gu = np.mgrid[y0:y1, x0:x1]
         total = float(wv.sum())
         centroid = np.array([(wv * gu).sum() / total, (wv * gv).sum() / total])
-        blob_contrast = float(gray[y:y + h, x:x + w].max() - background)
+        blob_contrast = float(gray[y : y + h, x : x + w].max() - background)
         reason = ""
         if area < min_area:
             reason = f"area {area} px < min_area {min_area}"
@@ -321,8 +321,9 @@ def _blobs(
             reason = f"aspect {aspect:.2f} > max_aspect {max_aspect:g}"
         elif fill < min_fill:
             reason = f"fill {fill:.2f} < min_fill {min_fill:g}"
-        out.append(MarkerCandidate(centroid, area, (x, y, w, h), aspect, fill, blob_contrast,
-                                   reason))
+        out.append(
+            MarkerCandidate(centroid, area, (x, y, w, h), aspect, fill, blob_contrast, reason)
+        )
     return out
 
 
@@ -446,8 +447,9 @@ def _rect_matrices(rectification: Any) -> tuple[np.ndarray, np.ndarray, np.ndarr
     except (TypeError, ValueError):
         raise InputError("Expected rectification as (R1, R2, P1, P2) or a Rectification") from None
     if R1.shape != (3, 3) or P1.shape != (3, 4) or P2.shape != (3, 4):
-        raise InputError(f"Expected R1 (3, 3), P1 and P2 (3, 4), got {R1.shape}, {P1.shape}, "
-                         f"{P2.shape}")
+        raise InputError(
+            f"Expected R1 (3, 3), P1 and P2 (3, 4), got {R1.shape}, {P1.shape}, {P2.shape}"
+        )
     return R1, R2, P1, P2
 
 
@@ -594,15 +596,19 @@ def locate_marker(
     uvr = detect_marker(gr, name=names["right"], **detect_kwargs)
     point = triangulate_points(uvl, uvr, cams, rectification)[0]
     if rectification is None:
-        err = np.array([
-            np.linalg.norm(project_points(point[None], cams, side)[0] - uv)
-            for side, uv in (("left", uvl), ("right", uvr))
-        ])
+        err = np.array(
+            [
+                np.linalg.norm(project_points(point[None], cams, side)[0] - uv)
+                for side, uv in (("left", uvl), ("right", uvr))
+            ]
+        )
     else:
         R1, _, P1, P2 = _rect_matrices(rectification)
         xr = R1 @ point
-        err = np.array([
-            np.linalg.norm((P @ np.r_[xr, 1.0])[:2] / (P @ np.r_[xr, 1.0])[2] - uv)
-            for P, uv in ((P1, uvl), (P2, uvr))
-        ])
+        err = np.array(
+            [
+                np.linalg.norm((P @ np.r_[xr, 1.0])[:2] / (P @ np.r_[xr, 1.0])[2] - uv)
+                for P, uv in ((P1, uvl), (P2, uvr))
+            ]
+        )
     return MarkerObservation(uvl, uvr, point, err)

@@ -53,8 +53,9 @@ def matrix_about_y(angle_rad: float) -> np.ndarray:
 def _check_dist(d: Any, name: str) -> np.ndarray:
     d = np.asarray(d, dtype=np.float64).reshape(-1)
     if d.size not in (4, 5, 8, 12, 14):
-        raise InputError(f"Expected {name} with 4, 5, 8, 12 or 14 coefficients (OpenCV), "
-                         f"got {d.size}")
+        raise InputError(
+            f"Expected {name} with 4, 5, 8, 12 or 14 coefficients (OpenCV), got {d.size}"
+        )
     if not np.all(np.isfinite(d)):
         raise InputError(f"{name} contains NaN or inf")
     return d
@@ -252,7 +253,8 @@ class StereoRig:
             vergence_deg=vergence_deg,
             fixation_distance_m=None,
             camera_left2world=self.camera_left2world @ D4,
-            tracker2camera=None if self.tracker2camera is None
+            tracker2camera=None
+            if self.tracker2camera is None
             else invert_transform(D4) @ self.tracker2camera,
         )
 
@@ -265,11 +267,19 @@ class StereoRig:
             import cv2
 
             R1, R2, P1, P2, Q, roi1, roi2 = cv2.stereoRectify(
-                self.K_left, self.dist_left, self.K_right, self.dist_right, self.image_size,
-                self.R, self.T.reshape(3, 1), flags=cv2.CALIB_ZERO_DISPARITY,
-                alpha=float(self.alpha))
-            self._rect = Rectification(R1, R2, P1, P2, Q, tuple(map(int, roi1)),
-                                       tuple(map(int, roi2)))
+                self.K_left,
+                self.dist_left,
+                self.K_right,
+                self.dist_right,
+                self.image_size,
+                self.R,
+                self.T.reshape(3, 1),
+                flags=cv2.CALIB_ZERO_DISPARITY,
+                alpha=float(self.alpha),
+            )
+            self._rect = Rectification(
+                R1, R2, P1, P2, Q, tuple(map(int, roi1)), tuple(map(int, roi2))
+            )
         return self._rect
 
     @property
@@ -283,10 +293,12 @@ class StereoRig:
             import cv2
 
             r = self.rectification
-            lx, ly = cv2.initUndistortRectifyMap(self.K_left, self.dist_left, r.R1, r.P1,
-                                                 self.image_size, cv2.CV_16SC2)
-            rx, ry = cv2.initUndistortRectifyMap(self.K_right, self.dist_right, r.R2, r.P2,
-                                                 self.image_size, cv2.CV_16SC2)
+            lx, ly = cv2.initUndistortRectifyMap(
+                self.K_left, self.dist_left, r.R1, r.P1, self.image_size, cv2.CV_16SC2
+            )
+            rx, ry = cv2.initUndistortRectifyMap(
+                self.K_right, self.dist_right, r.R2, r.P2, self.image_size, cv2.CV_16SC2
+            )
             self._maps = (lx, ly, rx, ry)
         return self._maps
 
@@ -308,11 +320,14 @@ class StereoRig:
         for name, img in (("left", left), ("right", right)):
             if np.asarray(img).shape[:2] != (h, w):
                 got = np.asarray(img).shape
-                raise InputError(f"{name} image has shape {got[:2]} (h, w); the rig's "
-                                 f"image_size is {w}x{h}")
+                raise InputError(
+                    f"{name} image has shape {got[:2]} (h, w); the rig's image_size is {w}x{h}"
+                )
         lx, ly, rx, ry = self.rectify_maps()
-        return (cv2.remap(left, lx, ly, cv2.INTER_LINEAR),
-                cv2.remap(right, rx, ry, cv2.INTER_LINEAR))
+        return (
+            cv2.remap(left, lx, ly, cv2.INTER_LINEAR),
+            cv2.remap(right, rx, ry, cv2.INTER_LINEAR),
+        )
 
     def rectify_points(self, points_px: np.ndarray, side: str = "left") -> np.ndarray:
         """Map raw pixel coordinates to rectified ones (``cv2.undistortPoints`` with R, P).
@@ -334,8 +349,11 @@ class StereoRig:
         if side not in ("left", "right"):
             raise InputError(f"side must be 'left' or 'right', got {side!r}")
         r = self.rectification
-        K, d, Rr, P = ((self.K_left, self.dist_left, r.R1, r.P1) if side == "left"
-                       else (self.K_right, self.dist_right, r.R2, r.P2))
+        K, d, Rr, P = (
+            (self.K_left, self.dist_left, r.R1, r.P1)
+            if side == "left"
+            else (self.K_right, self.dist_right, r.R2, r.P2)
+        )
         out = cv2.undistortPoints(pts.reshape(-1, 1, 2), K, d, R=Rr, P=P)
         return out.reshape(-1, 2)
 
@@ -357,13 +375,17 @@ class StereoRig:
         """The rig as JSON-ready lists (the keys the simulator writes)."""
         out: dict[str, Any] = {
             "image_size": list(self.image_size),
-            "K_left": self.K_left.tolist(), "dist_left": self.dist_left.tolist(),
-            "K_right": self.K_right.tolist(), "dist_right": self.dist_right.tolist(),
-            "R": self.R.tolist(), "T": self.T.tolist(),
+            "K_left": self.K_left.tolist(),
+            "dist_left": self.dist_left.tolist(),
+            "K_right": self.K_right.tolist(),
+            "dist_right": self.dist_right.tolist(),
+            "R": self.R.tolist(),
+            "T": self.T.tolist(),
             "baseline_m": self.baseline_m,
             "vergence_deg": self.vergence_deg,
-            "fixation_distance_m": (None if not math.isfinite(self.fixation_distance)
-                                    else self.fixation_distance),
+            "fixation_distance_m": (
+                None if not math.isfinite(self.fixation_distance) else self.fixation_distance
+            ),
             "camera_left2world": self.camera_left2world.tolist(),
         }
         if self.tracker2camera is not None:
@@ -380,13 +402,16 @@ class StereoRig:
     def from_dict(cls, data: dict[str, Any], source: str | Path = "<dict>") -> StereoRig:
         """Build a rig from the JSON keys; errors name ``source`` and the key."""
         if not isinstance(data, dict):
-            raise DataFormatError(f"expected a JSON object with rig keys, got "
-                                  f"{type(data).__name__}", path=source)
+            raise DataFormatError(
+                f"expected a JSON object with rig keys, got {type(data).__name__}", path=source
+            )
         required = ("image_size", "K_left", "dist_left", "K_right", "dist_right", "R", "T")
         missing = [k for k in required if k not in data]
         if missing:
-            raise DataFormatError(f"rig is missing key(s) {', '.join(missing)}; a rig needs "
-                                  f"{', '.join(required)}", path=source)
+            raise DataFormatError(
+                f"rig is missing key(s) {', '.join(missing)}; a rig needs {', '.join(required)}",
+                path=source,
+            )
         kwargs = {k: data[k] for k in required}
         for k in ("vergence_deg", "fixation_distance_m", "camera_left2world", "tracker2camera"):
             if data.get(k) is not None:
@@ -413,7 +438,7 @@ class StereoRig:
     @classmethod
     def from_config(cls, path: str | Path) -> StereoRig:
         """Read a rig device config YAML (see :class:`RigConfig`)."""
-        from pointshape.pipeline.yamlio import load_model
+        from pointshape.io.yamlio import load_model
 
         path = Path(path)
         cfg, _ = load_model(path, RigConfig)
@@ -428,8 +453,11 @@ def load_rig(path: str | Path) -> StereoRig:
         return StereoRig.from_json(path)
     if suffix in (".yaml", ".yml"):
         return StereoRig.from_config(path)
-    raise DataFormatError(f"unknown rig file type {path.suffix!r}; expected .json (rig or "
-                          "calibration output) or .yaml (device config)", path=path)
+    raise DataFormatError(
+        f"unknown rig file type {path.suffix!r}; expected .json (rig or "
+        "calibration output) or .yaml (device config)",
+        path=path,
+    )
 
 
 # --- device config --------------------------------------------------------------------------
@@ -456,10 +484,12 @@ class PoseConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    translation_m: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3,
-                                       max_length=3)
-    euler_zyx_deg: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3,
-                                       max_length=3)
+    translation_m: list[float] = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3
+    )
+    euler_zyx_deg: list[float] = Field(
+        default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3
+    )
     matrix: list[list[float]] | None = None
 
     def to_matrix(self) -> np.ndarray:
@@ -467,8 +497,9 @@ class PoseConfig(BaseModel):
             return check_transform(self.matrix)
         from pointshape.frames import matrix_from_euler_zyx
 
-        return transform_from(matrix_from_euler_zyx(self.euler_zyx_deg, degrees=True),
-                              self.translation_m)
+        return transform_from(
+            matrix_from_euler_zyx(self.euler_zyx_deg, degrees=True), self.translation_m
+        )
 
 
 class RigConfig(BaseModel):
@@ -501,11 +532,14 @@ class RigConfig(BaseModel):
     def _one_source(self) -> RigConfig:
         inline = [k for k in ("left", "right", "baseline_m") if getattr(self, k) is not None]
         if self.calibration is not None and inline:
-            raise ValueError(f"give either 'calibration' or inline cameras, not both (also "
-                             f"given: {', '.join(inline)})")
+            raise ValueError(
+                f"give either 'calibration' or inline cameras, not both (also "
+                f"given: {', '.join(inline)})"
+            )
         if self.calibration is None:
-            missing = [k for k in ("left", "right", "baseline_m", "image_size")
-                       if getattr(self, k) is None]
+            missing = [
+                k for k in ("left", "right", "baseline_m", "image_size") if getattr(self, k) is None
+            ]
             if missing:
                 raise ValueError(f"without 'calibration', the rig needs {', '.join(missing)}")
         return self
@@ -513,7 +547,8 @@ class RigConfig(BaseModel):
     def to_rig(self, base_dir: Path = Path("."), source: str | Path = "<config>") -> StereoRig:
         extra: dict[str, Any] = {
             "camera_left2world": self.camera_left2world.to_matrix(),
-            "tracker2camera": None if self.tracker2camera is None
+            "tracker2camera": None
+            if self.tracker2camera is None
             else self.tracker2camera.to_matrix(),
             "alpha": self.alpha,
         }
@@ -524,17 +559,26 @@ class RigConfig(BaseModel):
                     calib_path = base_dir / calib_path
                 base = StereoRig.from_json(calib_path)
                 if self.image_size is not None and tuple(self.image_size) != base.image_size:
-                    raise ConfigError(f"{source}: image_size {list(self.image_size)} differs from "
-                                      f"the calibration's {list(base.image_size)}")
+                    raise ConfigError(
+                        f"{source}: image_size {list(self.image_size)} differs from "
+                        f"the calibration's {list(base.image_size)}"
+                    )
                 rig = replace(base, fixation_distance_m=None, **extra)
             elif self.left is None or self.right is None or self.baseline_m is None:
-                raise ConfigError(f"{source}: without 'calibration', the rig needs left, right "
-                                  "and baseline_m")
+                raise ConfigError(
+                    f"{source}: without 'calibration', the rig needs left, right and baseline_m"
+                )
             else:
                 rig = StereoRig(
-                    image_size=self.image_size, K_left=self.left.K(), dist_left=self.left.dist,
-                    K_right=self.right.K(), dist_right=self.right.dist, R=np.eye(3),
-                    T=[-float(self.baseline_m), 0.0, 0.0], **extra)
+                    image_size=self.image_size,
+                    K_left=self.left.K(),
+                    dist_left=self.left.dist,
+                    K_right=self.right.K(),
+                    dist_right=self.right.dist,
+                    R=np.eye(3),
+                    T=[-float(self.baseline_m), 0.0, 0.0],
+                    **extra,
+                )
         except InputError as exc:
             raise ConfigError(f"{source}: {exc}") from None
         rig = rig.with_vergence(self.vergence_deg)

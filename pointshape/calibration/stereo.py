@@ -81,17 +81,22 @@ def find_chessboard(image: np.ndarray, board: tuple[int, int] = (9, 6)) -> np.nd
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
     if img.ndim != 2 or img.dtype != np.uint8:
-        raise InputError(f"Expected an 8-bit image of shape (h, w) or (h, w, 3), got "
-                         f"{img.dtype} {img.shape}")
+        raise InputError(
+            f"Expected an 8-bit image of shape (h, w) or (h, w, 3), got {img.dtype} {img.shape}"
+        )
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
     for scale in (1, 2):  # like OpenCV's stereo_calib sample: retry on an enlarged image
-        view = img if scale == 1 else cv2.resize(img, None, fx=scale, fy=scale,
-                                                 interpolation=cv2.INTER_LINEAR)
+        view = (
+            img
+            if scale == 1
+            else cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR)
+        )
         found, corners = cv2.findChessboardCorners(view, (cols, rows), flags)
         if found:
             corners = corners / scale
-            corners = cv2.cornerSubPix(img, corners.astype(np.float32), (11, 11), (-1, -1),
-                                       _SUBPIX_CRITERIA)
+            corners = cv2.cornerSubPix(
+                img, corners.astype(np.float32), (11, 11), (-1, -1), _SUBPIX_CRITERIA
+            )
             return corners.reshape(-1, 2)
     return None
 
@@ -163,9 +168,16 @@ class StereoCalibration:
     def to_rig(self, **kwargs: Any) -> StereoRig:
         """The calibrated cameras as a :class:`StereoRig` (``kwargs`` go to it: vergence,
         world pose ...)."""
-        return StereoRig(image_size=self.image_size, K_left=self.K_left,
-                         dist_left=self.dist_left, K_right=self.K_right,
-                         dist_right=self.dist_right, R=self.R, T=self.T, **kwargs)
+        return StereoRig(
+            image_size=self.image_size,
+            K_left=self.K_left,
+            dist_left=self.dist_left,
+            K_right=self.K_right,
+            dist_right=self.dist_right,
+            R=self.R,
+            T=self.T,
+            **kwargs,
+        )
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready dict: the rig keys plus the calibration's errors and views."""
@@ -173,31 +185,37 @@ class StereoCalibration:
         per_view = self.per_view_rms_px
         combined = np.sqrt((per_view**2).mean(axis=1)) if per_view.size else per_view
         out = self.to_rig().to_dict()
-        out.update({
-            "rms_px": float(self.rms_px),
-            "rms_left_px": float(self.rms_left_px),
-            "rms_right_px": float(self.rms_right_px),
-            "baseline_m": self.baseline_m,
-            "E": self.E.tolist(), "F": self.F.tolist(),
-            "R1": r.R1.tolist(), "R2": r.R2.tolist(), "P1": r.P1.tolist(),
-            "P2": r.P2.tolist(), "Q": r.Q.tolist(),
-            "per_view_rms_px": [float(v) for v in combined],
-            "per_view_rms_px_left": [float(v) for v in per_view[:, 0]],
-            "per_view_rms_px_right": [float(v) for v in per_view[:, 1]],
-            "epipolar_error_px": float(self.epipolar_error_px),
-            "rectified_y_error_px": float(self.rectified_y_error_px),
-            "board": list(self.board), "square_m": float(self.square_m),
-            "views_used": list(self.views_used),
-            "views_skipped": list(self.views_skipped),
-        })
+        out.update(
+            {
+                "rms_px": float(self.rms_px),
+                "rms_left_px": float(self.rms_left_px),
+                "rms_right_px": float(self.rms_right_px),
+                "baseline_m": self.baseline_m,
+                "E": self.E.tolist(),
+                "F": self.F.tolist(),
+                "R1": r.R1.tolist(),
+                "R2": r.R2.tolist(),
+                "P1": r.P1.tolist(),
+                "P2": r.P2.tolist(),
+                "Q": r.Q.tolist(),
+                "per_view_rms_px": [float(v) for v in combined],
+                "per_view_rms_px_left": [float(v) for v in per_view[:, 0]],
+                "per_view_rms_px_right": [float(v) for v in per_view[:, 1]],
+                "epipolar_error_px": float(self.epipolar_error_px),
+                "rectified_y_error_px": float(self.rectified_y_error_px),
+                "board": list(self.board),
+                "square_m": float(self.square_m),
+                "views_used": list(self.views_used),
+                "views_skipped": list(self.views_skipped),
+            }
+        )
         return out
 
     def filestorage_text(self) -> str:
         """The calibration as OpenCV FileStorage YAML text (``cv2.FileStorage`` can read it)."""
         import cv2
 
-        fs = cv2.FileStorage("calibration.yml",
-                             cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
+        fs = cv2.FileStorage("calibration.yml", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
         fs.write("image_width", int(self.image_size[0]))
         fs.write("image_height", int(self.image_size[1]))
         fs.write("board_width", int(self.board[0]))
@@ -205,13 +223,22 @@ class StereoCalibration:
         fs.write("square_size", float(self.square_m))
         fs.write("rms", float(self.rms_px))
         r = self.rectification
-        for name, value in (("K_left", self.K_left), ("dist_left", self.dist_left.reshape(1, -1)),
-                            ("K_right", self.K_right),
-                            ("dist_right", self.dist_right.reshape(1, -1)),
-                            ("R", self.R), ("T", self.T.reshape(3, 1)), ("E", self.E),
-                            ("F", self.F), ("R1", r.R1), ("R2", r.R2), ("P1", r.P1),
-                            ("P2", r.P2), ("Q", r.Q),
-                            ("per_view_rms", self.per_view_rms_px)):
+        for name, value in (
+            ("K_left", self.K_left),
+            ("dist_left", self.dist_left.reshape(1, -1)),
+            ("K_right", self.K_right),
+            ("dist_right", self.dist_right.reshape(1, -1)),
+            ("R", self.R),
+            ("T", self.T.reshape(3, 1)),
+            ("E", self.E),
+            ("F", self.F),
+            ("R1", r.R1),
+            ("R2", r.R2),
+            ("P1", r.P1),
+            ("P2", r.P2),
+            ("Q", r.Q),
+            ("per_view_rms", self.per_view_rms_px),
+        ):
             fs.write(name, np.ascontiguousarray(value, dtype=np.float64))
         return fs.releaseAndGetString()
 
@@ -240,8 +267,10 @@ def _load_view(item: Any, side: str, index: int) -> tuple[np.ndarray, str]:
         return read_image(item, "gray"), str(item)
     arr = np.asarray(item)
     if arr.dtype != np.uint8 or arr.ndim not in (2, 3):
-        raise InputError(f"pair {index} {side}: expected a path or an 8-bit image of shape "
-                         f"(h, w) or (h, w, 3), got {arr.dtype} {arr.shape}")
+        raise InputError(
+            f"pair {index} {side}: expected a path or an 8-bit image of shape "
+            f"(h, w) or (h, w, 3), got {arr.dtype} {arr.shape}"
+        )
     return arr, f"{side}[{index}]"
 
 
@@ -254,8 +283,9 @@ def _epipolar_error(pl: np.ndarray, pr: np.ndarray, calib: dict[str, np.ndarray]
     ll = cv2.computeCorrespondEpilines(ul, 1, calib["F"]).reshape(-1, 3)
     lr = cv2.computeCorrespondEpilines(ur, 2, calib["F"]).reshape(-1, 3)
     ul, ur = ul.reshape(-1, 2), ur.reshape(-1, 2)
-    err = (np.abs(ur[:, 0] * ll[:, 0] + ur[:, 1] * ll[:, 1] + ll[:, 2])
-           + np.abs(ul[:, 0] * lr[:, 0] + ul[:, 1] * lr[:, 1] + lr[:, 2]))
+    err = np.abs(ur[:, 0] * ll[:, 0] + ur[:, 1] * ll[:, 1] + ll[:, 2]) + np.abs(
+        ul[:, 0] * lr[:, 0] + ul[:, 1] * lr[:, 1] + lr[:, 2]
+    )
     return float(err.mean() / 2.0)
 
 
@@ -322,7 +352,9 @@ def calibrate_stereo(
             elif this != size:
                 raise DataFormatError(
                     f"image is {this[0]}x{this[1]} but {first_name} is {size[0]}x{size[1]}; "
-                    "all calibration images must have the same size", path=nm)
+                    "all calibration images must have the same size",
+                    path=nm,
+                )
         cl = find_chessboard(img_l, (cols, rows))
         cr = find_chessboard(img_r, (cols, rows))
         if cl is None or cr is None:
@@ -335,33 +367,63 @@ def calibrate_stereo(
     if len(used) < min_views:
         listed = "; ".join(f"{s['view']}: {s['reason']}" for s in skipped[:5])
         more = f" (and {len(skipped) - 5} more)" if len(skipped) > 5 else ""
-        why = (f"; skipped: {listed}{more}. Check --board (inner corners, columns x rows) "
-               "and the images" if skipped else "; add views")
+        why = (
+            f"; skipped: {listed}{more}. Check --board (inner corners, columns x rows) "
+            "and the images"
+            if skipped
+            else "; add views"
+        )
         raise InputError(
             f"the {cols}x{rows} chessboard was found in both images of {len(used)} of "
-            f"{len(pairs)} pairs, need at least {min_views}{why}")
+            f"{len(pairs)} pairs, need at least {min_views}{why}"
+        )
     objs = [obj] * len(used)
     mono_flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
     rms_l, K1, D1, _, _ = cv2.calibrateCamera(objs, left_pts, size, None, None, flags=mono_flags)
-    rms_r, K2, D2, _, _ = cv2.calibrateCamera(objs, right_pts, size, None, None,
-                                              flags=mono_flags)
+    rms_r, K2, D2, _, _ = cv2.calibrateCamera(objs, right_pts, size, None, None, flags=mono_flags)
     flags = cv2.CALIB_USE_INTRINSIC_GUESS | mono_flags
-    out = cv2.stereoCalibrateExtended(objs, left_pts, right_pts, K1, D1, K2, D2, size, None,
-                                      None, flags=flags, criteria=_STEREO_CRITERIA)
+    out = cv2.stereoCalibrateExtended(
+        objs,
+        left_pts,
+        right_pts,
+        K1,
+        D1,
+        K2,
+        D2,
+        size,
+        None,
+        None,
+        flags=flags,
+        criteria=_STEREO_CRITERIA,
+    )
     rms, K1, D1, K2, D2, R, T, E, F, _, _, per_view = out
-    rig = StereoRig(image_size=size, K_left=K1, dist_left=D1, K_right=K2, dist_right=D2,
-                    R=R, T=T)
+    rig = StereoRig(image_size=size, K_left=K1, dist_left=D1, K_right=K2, dist_right=D2, R=R, T=T)
     rect = rig.rectification
     pl = np.concatenate(left_pts).reshape(-1, 2)
     pr = np.concatenate(right_pts).reshape(-1, 2)
     epi = _epipolar_error(pl, pr, {"K1": K1, "D1": D1, "K2": K2, "D2": D2, "F": F})
-    y_err = float(np.abs(rig.rectify_points(pl, "left")[:, 1]
-                         - rig.rectify_points(pr, "right")[:, 1]).mean())
+    y_err = float(
+        np.abs(rig.rectify_points(pl, "left")[:, 1] - rig.rectify_points(pr, "right")[:, 1]).mean()
+    )
     return StereoCalibration(
-        image_size=size, board=(cols, rows), square_m=float(square), rms_px=float(rms),
-        rms_left_px=float(rms_l), rms_right_px=float(rms_r), K_left=K1,
-        dist_left=D1.reshape(-1), K_right=K2, dist_right=D2.reshape(-1), R=R,
-        T=T.reshape(-1), E=E, F=F, rectification=rect,
+        image_size=size,
+        board=(cols, rows),
+        square_m=float(square),
+        rms_px=float(rms),
+        rms_left_px=float(rms_l),
+        rms_right_px=float(rms_r),
+        K_left=K1,
+        dist_left=D1.reshape(-1),
+        K_right=K2,
+        dist_right=D2.reshape(-1),
+        R=R,
+        T=T.reshape(-1),
+        E=E,
+        F=F,
+        rectification=rect,
         per_view_rms_px=np.asarray(per_view, dtype=np.float64).reshape(-1, 2),
-        epipolar_error_px=epi, rectified_y_error_px=y_err, views_used=used,
-        views_skipped=skipped)
+        epipolar_error_px=epi,
+        rectified_y_error_px=y_err,
+        views_used=used,
+        views_skipped=skipped,
+    )

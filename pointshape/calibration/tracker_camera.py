@@ -108,20 +108,23 @@ def _read_csv_table(
     rows = list(csv.reader(io.StringIO(text)))
     header_line = next((i for i, r in enumerate(rows) if any(c.strip() for c in r)), None)
     if header_line is None:
-        raise DataFormatError(f"empty file; expected a header with {', '.join(required)}",
-                              path=path)
+        raise DataFormatError(
+            f"empty file; expected a header with {', '.join(required)}", path=path
+        )
     header = [c.strip().lower() for c in rows[header_line]]
     missing = [c for c in required if c not in header]
     if missing:
         raise DataFormatError(
             f"header lacks column(s) {', '.join(missing)}; expected {','.join(required)} "
             f"(got {','.join(header)})",
-            path=path, line=header_line + 1,
+            path=path,
+            line=header_line + 1,
         )
     dup = sorted({c for c in header if c and header.count(c) > 1})
     if dup:
-        raise DataFormatError(f"duplicate column(s) {', '.join(dup)}", path=path,
-                              line=header_line + 1)
+        raise DataFormatError(
+            f"duplicate column(s) {', '.join(dup)}", path=path, line=header_line + 1
+        )
     index = {c: header.index(c) for c in (*required, *optional) if c in header}
     cols: dict[str, list[str]] = {c: [] for c in index}
     lines = []
@@ -132,7 +135,8 @@ def _read_csv_table(
         if len(row) != len(header):
             raise DataFormatError(
                 f"expected {len(header)} fields like the header, got {len(row)}",
-                path=path, line=i + 1,
+                path=path,
+                line=i + 1,
             )
         for c, j in index.items():
             cols[c].append(row[j].strip())
@@ -140,8 +144,9 @@ def _read_csv_table(
     return cols, lines, index
 
 
-def _numeric(cols: dict[str, list[str]], names: Sequence[str], lines: list[int],
-             path: Path) -> np.ndarray:
+def _numeric(
+    cols: dict[str, list[str]], names: Sequence[str], lines: list[int], path: Path
+) -> np.ndarray:
     out = np.empty((len(lines), len(names)))
     for k, name in enumerate(names):
         for r, text in enumerate(cols[name]):
@@ -150,12 +155,14 @@ def _numeric(cols: dict[str, list[str]], names: Sequence[str], lines: list[int],
             except ValueError:
                 raise DataFormatError(
                     f"column {name}: expected a number (metres), got {text!r}",
-                    path=path, line=lines[r],
+                    path=path,
+                    line=lines[r],
                 ) from None
             if not math.isfinite(value):
                 raise DataFormatError(
                     f"column {name}: expected a finite number, got {text!r}",
-                    path=path, line=lines[r],
+                    path=path,
+                    line=lines[r],
                 )
             out[r, k] = value
     return out
@@ -172,8 +179,7 @@ def read_pairs_csv(path: str | Path) -> Pairs:
         or collinear / coincident points.
     """
     path = Path(path)
-    cols, lines, index = _read_csv_table(path, (*TRACKER_COLUMNS, *CAMERA_COLUMNS),
-                                         PIXEL_COLUMNS)
+    cols, lines, index = _read_csv_table(path, (*TRACKER_COLUMNS, *CAMERA_COLUMNS), PIXEL_COLUMNS)
     if len(lines) < 3:
         raise DataFormatError(
             f"expected at least 3 correspondences (rows), got {len(lines)}; Arun's method "
@@ -189,7 +195,8 @@ def read_pairs_csv(path: str | Path) -> Pairs:
             raise DataFormatError(
                 f"pixel columns must come as all of {','.join(PIXEL_COLUMNS)}, got only "
                 f"{','.join(present)}",
-                path=path, line=1,
+                path=path,
+                line=1,
             )
         pix = _numeric(cols, PIXEL_COLUMNS, lines, path)
         uv_left, uv_right = pix[:, :2], pix[:, 2:]
@@ -320,8 +327,9 @@ def load_session(folder: str | Path, rig: str | Path | None = None) -> MarkerSes
     if not csv_path.is_file():
         csv_path = _find_one(folder, "*.csv", "positions CSV (with tracker_x)", _is_positions_csv)
     cols, lines, index = _read_csv_table(
-        csv_path, TRACKER_COLUMNS, ("left", "right", "left_image", "right_image", "index",
-                                    *MARKER_COLUMNS, *CAMERA_COLUMNS),
+        csv_path,
+        TRACKER_COLUMNS,
+        ("left", "right", "left_image", "right_image", "index", *MARKER_COLUMNS, *CAMERA_COLUMNS),
     )
     if not lines:
         raise DataFormatError("no positions (rows) in the session CSV", path=csv_path)
@@ -338,22 +346,38 @@ def load_session(folder: str | Path, rig: str | Path | None = None) -> MarkerSes
                 try:
                     names.append(f"{side}_{int(text):03d}.png")
                 except ValueError:
-                    raise DataFormatError(f"column index: expected an integer, got {text!r}",
-                                          path=csv_path, line=lines[r]) from None
+                    raise DataFormatError(
+                        f"column index: expected an integer, got {text!r}",
+                        path=csv_path,
+                        line=lines[r],
+                    ) from None
         paths = []
         for r, name in enumerate(names):
             p = (csv_path.parent / name) if not Path(name).is_absolute() else Path(name)
             if not p.is_file():
-                raise DataFormatError(f"{side} image {p} of this position does not exist",
-                                      path=csv_path, line=lines[r])
+                raise DataFormatError(
+                    f"{side} image {p} of this position does not exist",
+                    path=csv_path,
+                    line=lines[r],
+                )
             paths.append(p)
         images[side] = paths
     truth = None
     for truth_cols in (MARKER_COLUMNS, CAMERA_COLUMNS):
         if truth is None and all(c in index for c in truth_cols):
             truth = _numeric(cols, truth_cols, lines, csv_path)
-    return MarkerSession(folder, rig_data, tracker, images["left"], images["right"], truth,
-                         rig_data.tracker2camera, csv_path, np.asarray(lines), rig_path)
+    return MarkerSession(
+        folder,
+        rig_data,
+        tracker,
+        images["left"],
+        images["right"],
+        truth,
+        rig_data.tracker2camera,
+        csv_path,
+        np.asarray(lines),
+        rig_path,
+    )
 
 
 @dataclass
@@ -429,8 +453,14 @@ def observe_session(
             f"{len(session.left)} stereo pairs; at least 3 are needed{first}"
         )
     idx = np.asarray(keep)
-    pairs = Pairs(session.tracker[idx], np.asarray(cam_pts), np.asarray(uvl), np.asarray(uvr),
-                  session.lines[idx], session.csv_path)
+    pairs = Pairs(
+        session.tracker[idx],
+        np.asarray(cam_pts),
+        np.asarray(uvl),
+        np.asarray(uvr),
+        session.lines[idx],
+        session.csv_path,
+    )
     return SessionObservations(pairs, idx, np.asarray(tri), skipped)
 
 
@@ -515,8 +545,13 @@ def calibrate_tracker_camera(
         A2B = estimate_rigid_transform(tracker_points, camera_points)
         mask = np.ones(np.asarray(tracker_points).shape[0], bool)
     else:
-        A2B, mask = ransac_rigid_transform(tracker_points, camera_points, ransac_threshold_m,
-                                           max_trials=max_trials, random_state=random_state)
+        A2B, mask = ransac_rigid_transform(
+            tracker_points,
+            camera_points,
+            ransac_threshold_m,
+            max_trials=max_trials,
+            random_state=random_state,
+        )
     r = residuals(A2B, tracker_points, camera_points)
     return TrackerCameraCalibration(A2B, mask, float(np.sqrt(np.mean(r[mask] ** 2))), r)
 
@@ -574,8 +609,10 @@ def transform_error(A2B: np.typing.ArrayLike, reference: np.typing.ArrayLike) ->
     B = np.asarray(reference, dtype=np.float64)
     dR = B[:3, :3].T @ A[:3, :3]
     cos = np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0)
-    return {"rotation_deg": float(np.degrees(np.arccos(cos))),
-            "translation_m": float(np.linalg.norm(A[:3, 3] - B[:3, 3]))}
+    return {
+        "rotation_deg": float(np.degrees(np.arccos(cos))),
+        "translation_m": float(np.linalg.norm(A[:3, 3] - B[:3, 3])),
+    }
 
 
 def calibration_summary(
@@ -608,9 +645,13 @@ def calibration_summary(
         uvl, uvr, kind = pixels_of(pairs, rig)
         m = calibration.inlier_mask
         e = reprojection_errors(calibration.tracker2camera, pairs.tracker[m], uvl[m], uvr[m], rig)
-        out["reprojection"] = {"mean_px": float(e.mean()), "left_mean_px": float(e[:, 0].mean()),
-                               "right_mean_px": float(e[:, 1].mean()), "max_px": float(e.max()),
-                               "pixels": kind}
+        out["reprojection"] = {
+            "mean_px": float(e.mean()),
+            "left_mean_px": float(e[:, 0].mean()),
+            "right_mean_px": float(e[:, 1].mean()),
+            "max_px": float(e.max()),
+            "pixels": kind,
+        }
     if reference is not None:
         out["truth"] = transform_error(calibration.tracker2camera, reference)
     return out
@@ -626,8 +667,11 @@ def pixels_of(pairs: Pairs, rig: Any) -> tuple[np.ndarray, np.ndarray, str]:
     """
     if pairs.uv_left is not None and pairs.uv_right is not None:
         return pairs.uv_left, pairs.uv_right, "detected"
-    return (project_points(pairs.camera, rig, "left"), project_points(pairs.camera, rig, "right"),
-            "projected")
+    return (
+        project_points(pairs.camera, rig, "left"),
+        project_points(pairs.camera, rig, "right"),
+        "projected",
+    )
 
 
 # --- error against the number of points (Fig. 12) -------------------------------------
@@ -663,8 +707,17 @@ class ErrorCurve:
     translation_m: np.ndarray | None
     evaluate: str
 
-    _COLUMNS = ("n", "n_trials", "mean_px", "std_px", "median_px", "min_px", "max_px",
-                "rotation_deg", "translation_m")
+    _COLUMNS = (
+        "n",
+        "n_trials",
+        "mean_px",
+        "std_px",
+        "median_px",
+        "min_px",
+        "max_px",
+        "rotation_deg",
+        "translation_m",
+    )
 
     def rows(self) -> list[dict[str, float | int]]:
         """One dict per ``n`` (the table)."""
@@ -690,8 +743,9 @@ class ErrorCurve:
         cols = [c for c in self._COLUMNS if c in rows[0]]
         lines = [",".join(cols)]
         for r in rows:
-            lines.append(",".join(str(r[c]) if c in ("n", "n_trials") else f"{r[c]:.6g}"
-                                  for c in cols))
+            lines.append(
+                ",".join(str(r[c]) if c in ("n", "n_trials") else f"{r[c]:.6g}" for c in cols)
+            )
         return "\n".join(lines) + "\n"
 
     def to_json(self) -> dict[str, Any]:
@@ -759,8 +813,9 @@ def reprojection_error_vs_n(
     reprojection_errors(np.eye(4), camera, uv_left, uv_right, cams)  # validates the shapes
     rng = np.random.default_rng(random_state)
     ref = None if reference is None else np.asarray(reference, dtype=np.float64)
-    stats: dict[str, list[float]] = {k: [] for k in ("mean", "std", "median", "min", "max",
-                                                     "rot", "trans")}
+    stats: dict[str, list[float]] = {
+        k: [] for k in ("mean", "std", "median", "min", "max", "rot", "trans")
+    }
     trials_done = []
     for N in values:
         trials = 1 if N == n_pairs else int(n_repeats)
@@ -779,8 +834,9 @@ def reprojection_error_vs_n(
                 ev = np.setdiff1d(np.arange(n_pairs), subset)
             else:
                 ev = np.arange(n_pairs)
-            e = reprojection_errors(A2B, tracker[ev], np.asarray(uv_left)[ev],
-                                    np.asarray(uv_right)[ev], cams)
+            e = reprojection_errors(
+                A2B, tracker[ev], np.asarray(uv_left)[ev], np.asarray(uv_right)[ev], cams
+            )
             scores.append(float(e.mean()))
             if ref is not None:
                 d = transform_error(A2B, ref)
@@ -797,9 +853,12 @@ def reprojection_error_vs_n(
             stats["trans"].append(float(np.mean(transs)))
         trials_done.append(trials)
     return ErrorCurve(
-        n=np.asarray(values), n_trials=np.asarray(trials_done),
-        mean_px=np.asarray(stats["mean"]), std_px=np.asarray(stats["std"]),
-        median_px=np.asarray(stats["median"]), min_px=np.asarray(stats["min"]),
+        n=np.asarray(values),
+        n_trials=np.asarray(trials_done),
+        mean_px=np.asarray(stats["mean"]),
+        std_px=np.asarray(stats["std"]),
+        median_px=np.asarray(stats["median"]),
+        min_px=np.asarray(stats["min"]),
         max_px=np.asarray(stats["max"]),
         rotation_deg=None if ref is None else np.asarray(stats["rot"]),
         translation_m=None if ref is None else np.asarray(stats["trans"]),
@@ -816,10 +875,24 @@ def plot_error_vs_n(curve: ErrorCurve, path: str | Path, title: str | None = Non
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
     try:
-        ax.fill_between(curve.n, curve.min_px, curve.max_px, color="tab:blue", alpha=0.15,
-                        label="min-max over subsets")
-        ax.errorbar(curve.n, curve.mean_px, yerr=curve.std_px, fmt="o-", color="tab:blue",
-                    ms=4, capsize=2, label="mean ± std")
+        ax.fill_between(
+            curve.n,
+            curve.min_px,
+            curve.max_px,
+            color="tab:blue",
+            alpha=0.15,
+            label="min-max over subsets",
+        )
+        ax.errorbar(
+            curve.n,
+            curve.mean_px,
+            yerr=curve.std_px,
+            fmt="o-",
+            color="tab:blue",
+            ms=4,
+            capsize=2,
+            label="mean ± std",
+        )
         ax.set_xlabel("number of points used in the calibration")
         ax.set_ylabel("reprojection error (pixels)")
         ax.set_title(title or "Tracker-camera calibration: reprojection error against N")
@@ -887,8 +960,15 @@ def overlay_points(
         uv = project_points(pts[front], cams, camera)
         inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
         for u, v in uv[inside]:
-            cv2.circle(img, (int(round(u * 16)), int(round(v * 16))), radius_px * 16,
-                       tuple(int(c) for c in colour), -1, cv2.LINE_AA, shift=4)
+            cv2.circle(
+                img,
+                (int(round(u * 16)), int(round(v * 16))),
+                radius_px * 16,
+                tuple(int(c) for c in colour),
+                -1,
+                cv2.LINE_AA,
+                shift=4,
+            )
         counts.append(int(inside.sum()))
     return img, counts
 
@@ -928,8 +1008,13 @@ def fingertip_overlay(
         p = np.asarray(p, dtype=np.float64).reshape(-1, 3)
         return p @ T[:3, :3].T + T[:3, 3]
 
-    return overlay_points(image, [(to_cam(thumb_tracker), THUMB_BGR),
-                                  (to_cam(index_tracker), INDEX_BGR)], rig, camera, radius_px)
+    return overlay_points(
+        image,
+        [(to_cam(thumb_tracker), THUMB_BGR), (to_cam(index_tracker), INDEX_BGR)],
+        rig,
+        camera,
+        radius_px,
+    )
 
 
 def write_png(path: str | Path, image: np.ndarray) -> Path:
@@ -964,8 +1049,15 @@ def synthetic_rig(
 
     w, h = image_size
     K = np.array([[focal_px, 0.0, (w - 1) / 2], [0.0, focal_px, (h - 1) / 2], [0.0, 0.0, 1.0]])
-    rig = StereoRig(image_size=(w, h), K_left=K, dist_left=np.zeros(5), K_right=K.copy(),
-                    dist_right=np.zeros(5), R=np.eye(3), T=np.array([-baseline_m, 0.0, 0.0]))
+    rig = StereoRig(
+        image_size=(w, h),
+        K_left=K,
+        dist_left=np.zeros(5),
+        K_right=K.copy(),
+        dist_right=np.zeros(5),
+        R=np.eye(3),
+        T=np.array([-baseline_m, 0.0, 0.0]),
+    )
     return rig.with_vergence(vergence_deg) if vergence_deg else rig
 
 
@@ -1061,8 +1153,15 @@ def render_marker_pair(
         img = np.full((h, w), 0.05, np.float32)
         c = (int(round(uv[0] * 256)), int(round(uv[1] * 256)))
         half = int(round(2.2 * r_px * 256))
-        cv2.rectangle(img, (c[0] - half, c[1] - half), (c[0] + half, c[1] + int(1.5 * half)),
-                      0.12, -1, cv2.LINE_AA, shift=8)
+        cv2.rectangle(
+            img,
+            (c[0] - half, c[1] - half),
+            (c[0] + half, c[1] + int(1.5 * half)),
+            0.12,
+            -1,
+            cv2.LINE_AA,
+            shift=8,
+        )
         draw_disc(img, uv, r_px, 0.95)
         for _ in range(extra_blobs):
             draw_disc(img, rng.uniform([20, 20], [w - 20, h - 20]), r_px, 0.9)

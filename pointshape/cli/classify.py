@@ -37,12 +37,18 @@ def _load_model(model: Path | None, features: FeatureChoice):
 @app.command("train-classifier")
 def train_classifier(
     features: Annotated[FeatureChoice, typer.Option(help="Feature set.")] = FeatureChoice.paper,
-    shapes: Annotated[int, typer.Option(min=30, max=10_000_000,
-                                        help="Random synthetic training shapes.")] = 20000,
+    shapes: Annotated[
+        int, typer.Option(min=30, max=10_000_000, help="Random synthetic training shapes.")
+    ] = 20000,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the training shapes.")] = 0,
-    out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Model file (.npz); default ./shape_classifier_<features>.npz.",
-    )] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Model file (.npz); default ./shape_classifier_<features>.npz.",
+        ),
+    ] = None,
     json_: Annotated[bool, typer.Option("--json", help="Last line: one JSON object.")] = False,
 ) -> None:
     """Learn the Bayes histograms from random synthetic noisy shapes and save the model."""
@@ -59,11 +65,20 @@ def train_classifier(
     seconds = time.perf_counter() - t0
     clf.save(path)
     if json_:
-        print_json_line({"model": str(path), "features": clf.features, "n_shapes": clf.n_shapes_,
-                         "seed": seed, "seconds": round(seconds, 3)})
+        print_json_line(
+            {
+                "model": str(path),
+                "features": clf.features,
+                "n_shapes": clf.n_shapes_,
+                "seed": seed,
+                "seconds": round(seconds, 3),
+            }
+        )
     else:
-        typer.echo(f"trained the {clf.features!r} classifier on {clf.n_shapes_} random shapes "
-                   f"(seed {seed}) in {seconds:.2f} s")
+        typer.echo(
+            f"trained the {clf.features!r} classifier on {clf.n_shapes_} random shapes "
+            f"(seed {seed}) in {seconds:.2f} s"
+        )
         typer.echo(f"model written to {path}")
 
 
@@ -86,7 +101,7 @@ def _classify_one(clf, path: Path) -> dict:
         reason = str(exc)
         prefix = f"{path}: "
         if reason.startswith(prefix):
-            reason = reason[len(prefix):]
+            reason = reason[len(prefix) :]
         return {"file": str(path), "label": CANNOT_CLASSIFY, "posterior": None, "reason": reason}
     return {
         "file": str(path),
@@ -103,10 +118,13 @@ def _classify_one(clf, path: Path) -> dict:
 def classify(
     files: Annotated[list[Path], typer.Argument(help="Point files (.xyz .ply .pcd .csv ...).")],
     features: Annotated[FeatureChoice, typer.Option(help="Feature set.")] = FeatureChoice.extended,
-    model: Annotated[Path | None, typer.Option(
-        help="Model file from train-classifier (default: the shipped one).")] = None,
-    json_: Annotated[bool, typer.Option("--json",
-                                        help="One JSON object per file and line.")] = False,
+    model: Annotated[
+        Path | None,
+        typer.Option(help="Model file from train-classifier (default: the shipped one)."),
+    ] = None,
+    json_: Annotated[
+        bool, typer.Option("--json", help="One JSON object per file and line.")
+    ] = False,
 ) -> None:
     """Classify each whole point file as sphere, cylinder or plane (Bayes posterior).
 
@@ -143,35 +161,46 @@ def classify(
 
 def _print_report(r: dict) -> None:
     classes = r["classes"]
-    typer.echo(f"{r['features']} features, {r['trials']} trials (seed {r['random_state']}; "
-               f"trained on {r['n_shapes_train']} shapes, seed {r['train_random_state']})")
+    typer.echo(
+        f"{r['features']} features, {r['trials']} trials (seed {r['random_state']}; "
+        f"trained on {r['n_shapes_train']} shapes, seed {r['train_random_state']})"
+    )
     typer.echo(f"accuracy: {100 * r['accuracy']:.2f} %")
     typer.echo("confusion (rows: truth, columns: predicted):")
     typer.echo(f"{'':>10}" + "".join(f"{c:>10}" for c in classes))
     for c, row in zip(classes, r["confusion"], strict=True):
         typer.echo(f"{c:>10}" + "".join(f"{v:>10d}" for v in row))
-    for title, key in (("cylinders by h / (2 r)", "cylinder_buckets"),
-                       ("planes by b / a", "plane_buckets"),
-                       ("spheres by number of points", "sphere_buckets")):
+    for title, key in (
+        ("cylinders by h / (2 r)", "cylinder_buckets"),
+        ("planes by b / a", "plane_buckets"),
+        ("spheres by number of points", "sphere_buckets"),
+    ):
         typer.echo(f"{title}:")
         for b in r[key]:
             hi = "inf" if b["high"] is None else f"{b['high']:g}"
-            wrong = ", ".join(f"{n} as {c}" for c, n in b["predicted"].items()
-                              if n and c != key.split("_")[0])
+            wrong = ", ".join(
+                f"{n} as {c}" for c, n in b["predicted"].items() if n and c != key.split("_")[0]
+            )
             rng = f"[{b['low']:g}, {hi})"
-            typer.echo(f"  {rng:<12} {b['n']:5d} shapes {100 * b['accuracy']:7.2f} %"
-                       + (f"  ({wrong})" if wrong else ""))
+            typer.echo(
+                f"  {rng:<12} {b['n']:5d} shapes {100 * b['accuracy']:7.2f} %"
+                + (f"  ({wrong})" if wrong else "")
+            )
 
 
 @evaluate_app.command("classifier")
 def evaluate_classifier_cmd(
-    trials: Annotated[int, typer.Option(min=3, max=10_000_000,
-                                        help="Random test shapes (classes in turn).")] = 3000,
+    trials: Annotated[
+        int, typer.Option(min=3, max=10_000_000, help="Random test shapes (classes in turn).")
+    ] = 3000,
     features: Annotated[FeatureChoice, typer.Option(help="Feature set.")] = FeatureChoice.paper,
-    seed: Annotated[int, typer.Option(min=0, help="Seed of the test shapes (not the training "
-                                                  "seed).")] = 1,
-    model: Annotated[Path | None, typer.Option(
-        help="Model file from train-classifier (default: the shipped one).")] = None,
+    seed: Annotated[
+        int, typer.Option(min=0, help="Seed of the test shapes (not the training seed).")
+    ] = 1,
+    model: Annotated[
+        Path | None,
+        typer.Option(help="Model file from train-classifier (default: the shipped one)."),
+    ] = None,
     json_: Annotated[bool, typer.Option("--json", help="Last line: one JSON object.")] = False,
 ) -> None:
     """Score the classifier on fresh random shapes (the paper: 3000 trials, 97.53 %)."""

@@ -30,10 +30,13 @@ class ViewName(StrEnum):
 def render(
     cloud: Annotated[Path, typer.Argument(help="Point cloud file (PLY, PCD, XYZ, CSV).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="PNG file to write.")],
-    color_by: Annotated[ColorBy, typer.Option(
-        help="auto: station, else label, else the file's colours, else height.")] = ColorBy.auto,
-    view: Annotated[ViewName, typer.Option(help="Camera direction (framed on the cloud).")
-                    ] = ViewName.iso,
+    color_by: Annotated[
+        ColorBy,
+        typer.Option(help="auto: station, else label, else the file's colours, else height."),
+    ] = ColorBy.auto,
+    view: Annotated[
+        ViewName, typer.Option(help="Camera direction (framed on the cloud).")
+    ] = ViewName.iso,
     width: Annotated[int, typer.Option(min=64, max=4096)] = 1280,
     height: Annotated[int, typer.Option(min=64, max=4096)] = 960,
     point_size: Annotated[float, typer.Option(min=0.5, max=32)] = 4.0,
@@ -57,10 +60,22 @@ def render(
         colors = colors_for(how, pts, attrs)
     except InputError as exc:
         raise InputError(f"{cloud}: {exc}") from None
-    render_scene(out, clouds=[{"points": pts, "colors": colors, "point_size": point_size}],
-                 width=width, height=height, view=view.value)
-    summary = {"out": str(out), "n_points": int(len(pts)), "color_by": how, "view": view.value,
-               "width": width, "height": height, "seconds": round(time.perf_counter() - t0, 3)}
+    render_scene(
+        out,
+        clouds=[{"points": pts, "colors": colors, "point_size": point_size}],
+        width=width,
+        height=height,
+        view=view.value,
+    )
+    summary = {
+        "out": str(out),
+        "n_points": int(len(pts)),
+        "color_by": how,
+        "view": view.value,
+        "width": width,
+        "height": height,
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
     typer.echo(f"rendered {len(pts)} points ({how}, {view.value} view) into {out}")
     if json:
         print_json_line(summary)
@@ -69,8 +84,9 @@ def render(
 @app.command("simulate-stereo")
 def simulate_stereo(
     scene: Annotated[Path, typer.Argument(help="Scene YAML (see configs/scenes/).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (replaced if "
-                                                          "pointshape made it).")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Output folder (replaced if pointshape made it).")
+    ],
     json: Annotated[bool, typer.Option("--json", help="Print a JSON summary line.")] = False,
 ) -> None:
     """Render a scene's stereo pairs (with depth and disparity truth) and its tracker-camera
@@ -81,15 +97,16 @@ def simulate_stereo(
     from pointshape.sim.stereo import simulate_stereo as _simulate
 
     t0 = time.perf_counter()
-    command = (f"pointshape simulate-stereo {shlex.quote(str(scene))} "
-               f"--out {shlex.quote(str(out))}")
+    command = f"pointshape simulate-stereo {shlex.quote(str(scene))} --out {shlex.quote(str(out))}"
     summary = _simulate(scene, out, command=command)
     dt = time.perf_counter() - t0
     pairs = ", ".join(summary["pairs"]) or "none"
     cal = summary["calibration"]
     cal_text = f"{cal['n_positions']} calibration positions" if cal else "no calibration session"
-    typer.echo(f"{summary['scene']}: pairs {pairs}; {cal_text}; {len(summary['files'])} files "
-               f"in {dt:.1f} s")
+    typer.echo(
+        f"{summary['scene']}: pairs {pairs}; {cal_text}; {len(summary['files'])} files "
+        f"in {dt:.1f} s"
+    )
     typer.echo(f"results in {summary['out_dir']}/ (README.md, truth.json)")
     if json:
         print_json_line({**summary, "seconds": round(dt, 3)})

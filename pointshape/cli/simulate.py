@@ -19,22 +19,33 @@ class _Units(StrEnum):
 
 @app.command()
 def simulate(
-    object_file: Annotated[Path, typer.Argument(
-        metavar="OBJECT.yaml",
-        help="Object file (configs/objects/*.yaml, metres) or the name of one (wine_bottle).")],
+    object_file: Annotated[
+        Path,
+        typer.Argument(
+            metavar="OBJECT.yaml",
+            help="Object file (configs/objects/*.yaml, metres) or the name of one (wine_bottle).",
+        ),
+    ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (replaced atomically).")],
-    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives identical files.")
-                    ] = 0,
+    seed: Annotated[
+        int, typer.Option(help="Random seed; the same seed gives identical files.")
+    ] = 0,
     duration: Annotated[float, typer.Option(help="Length of the recording, seconds.")] = 60.0,
-    rate: Annotated[float, typer.Option(help="Frame rate, Hz (one line per station per frame).")
-                    ] = 15.0,
-    units: Annotated[_Units, typer.Option(help="Length unit of the Liberty ASCII file.")
-                     ] = _Units.cm,
-    sensor_offset_mm: Annotated[float, typer.Option(
-        "--sensor-offset-mm", help="Sensor height above the skin contact (fingernail), mm.")
+    rate: Annotated[
+        float, typer.Option(help="Frame rate, Hz (one line per station per frame).")
+    ] = 15.0,
+    units: Annotated[
+        _Units, typer.Option(help="Length unit of the Liberty ASCII file.")
+    ] = _Units.cm,
+    sensor_offset_mm: Annotated[
+        float,
+        typer.Option(
+            "--sensor-offset-mm", help="Sensor height above the skin contact (fingernail), mm."
+        ),
     ] = 6.0,
-    json_: Annotated[bool, typer.Option("--json", help="Print a JSON summary as the last line.")
-                     ] = False,
+    json_: Annotated[
+        bool, typer.Option("--json", help="Print a JSON summary as the last line.")
+    ] = False,
 ) -> None:
     """Simulate two fingertips exploring an object; write DIR/recording.txt and DIR/truth.json.
 
@@ -57,21 +68,32 @@ def simulate(
         raise ConfigError(f"--sensor-offset-mm: expected mm in [0, 50], got {sensor_offset_mm:g}")
     path = resolve_object(object_file)
     obj = load_object(path)
-    sim = simulate_exploration(obj, duration_s=duration, rate_hz=rate,
-                               sensor_offset_m=sensor_offset_mm / 1000.0, seed=seed)
+    sim = simulate_exploration(
+        obj, duration_s=duration, rate_hz=rate, sensor_offset_m=sensor_offset_mm / 1000.0, seed=seed
+    )
     with staged_output_dir(out, inputs=[path]) as staging:
         write_simulation(staging, sim, units=units.value)
     truth = sim.truth
     n_frames = truth["n_frames"]
     counts = ", ".join(f"{p['name']} {p['n_samples']}" for p in truth["primitives"])
-    typer.echo(f"{obj.name}: {n_frames} frames x 2 stations = {truth['n_samples']} samples "
-               f"({duration:g} s at {rate:g} Hz, seed {seed}); on the surface: {counts}; "
-               f"{truth['n_outlier_samples']} outlier samples")
-    typer.echo(f"wrote {out / 'recording.txt'} (Liberty ASCII, {units.value}) and "
-               f"{out / 'truth.json'}")
+    typer.echo(
+        f"{obj.name}: {n_frames} frames x 2 stations = {truth['n_samples']} samples "
+        f"({duration:g} s at {rate:g} Hz, seed {seed}); on the surface: {counts}; "
+        f"{truth['n_outlier_samples']} outlier samples"
+    )
+    typer.echo(
+        f"wrote {out / 'recording.txt'} (Liberty ASCII, {units.value}) and {out / 'truth.json'}"
+    )
     if json_:
-        print_json_line({"object": obj.name, "out": str(out),
-                         "recording": str(out / "recording.txt"),
-                         "truth": str(out / "truth.json"), "n_samples": truth["n_samples"],
-                         "n_outlier_samples": truth["n_outlier_samples"], "seed": seed,
-                         "units": units.value})
+        print_json_line(
+            {
+                "object": obj.name,
+                "out": str(out),
+                "recording": str(out / "recording.txt"),
+                "truth": str(out / "truth.json"),
+                "n_samples": truth["n_samples"],
+                "n_outlier_samples": truth["n_outlier_samples"],
+                "seed": seed,
+                "units": units.value,
+            }
+        )

@@ -20,34 +20,49 @@ class EvaluateChoice(StrEnum):
 def tracker_camera(
     pairs: Annotated[
         Path | None,
-        typer.Option("--pairs", help="CSV with tracker_x,tracker_y,tracker_z,camera_x,camera_y,"
-                     "camera_z (metres; optional left_u,left_v,right_u,right_v pixels)."),
+        typer.Option(
+            "--pairs",
+            help="CSV with tracker_x,tracker_y,tracker_z,camera_x,camera_y,"
+            "camera_z (metres; optional left_u,left_v,right_u,right_v pixels).",
+        ),
     ] = None,
     session: Annotated[
         Path | None,
-        typer.Option("--session", help="Session folder: rig JSON, positions CSV, left/right "
-                     "images of the white-tape marker (detected and triangulated)."),
+        typer.Option(
+            "--session",
+            help="Session folder: rig JSON, positions CSV, left/right "
+            "images of the white-tape marker (detected and triangulated).",
+        ),
     ] = None,
     rig: Annotated[
         Path | None,
-        typer.Option("--rig", help="Stereo rig JSON (for reprojection errors; a session's "
-                     "default is its own rig)."),
+        typer.Option(
+            "--rig",
+            help="Stereo rig JSON (for reprojection errors; a session's default is its own rig).",
+        ),
     ] = None,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Output folder (default: "
-                                  "outputs/tracker_camera).")
+        Path | None,
+        typer.Option("--out", "-o", help="Output folder (default: outputs/tracker_camera)."),
     ] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print one JSON object last.")] = False,
     ransac_threshold_mm: Annotated[
         float | None,
-        typer.Option("--ransac-threshold-mm", min=0.0, help="Drop pairs farther than this "
-                     "(mm) from the fit (RANSAC)."),
+        typer.Option(
+            "--ransac-threshold-mm",
+            min=0.0,
+            help="Drop pairs farther than this (mm) from the fit (RANSAC).",
+        ),
     ] = None,
-    repeats: Annotated[int, typer.Option(min=1, max=10000, help="Random subsets per N for "
-                                         "the error-against-N table.")] = 20,
+    repeats: Annotated[
+        int,
+        typer.Option(min=1, max=10000, help="Random subsets per N for the error-against-N table."),
+    ] = 20,
     evaluate: Annotated[
-        EvaluateChoice, typer.Option(help="Score the error-against-N fits on all positions or "
-                                     "on the held-out ones.")
+        EvaluateChoice,
+        typer.Option(
+            help="Score the error-against-N fits on all positions or on the held-out ones."
+        ),
     ] = EvaluateChoice.all,
     seed: Annotated[int, typer.Option(min=0, help="Seed of RANSAC and of the subsets.")] = 0,
 ) -> None:
@@ -91,8 +106,9 @@ def tracker_camera(
         rig_data = None if rig is None else load_rig(rig)
         source = pairs
     try:
-        cal = calibrate_tracker_camera(data.tracker, data.camera, ransac_threshold_m=threshold_m,
-                                       random_state=seed)
+        cal = calibrate_tracker_camera(
+            data.tracker, data.camera, ransac_threshold_m=threshold_m, random_state=seed
+        )
     except InputError as exc:
         raise DataFormatError(str(exc), path=source) from None
     summary = calibration_summary(cal, data, rig_data, reference)
@@ -103,12 +119,23 @@ def tracker_camera(
     if rig_data is not None:
         uvl, uvr, _ = pixels_of(data, rig_data)
         m = cal.inlier_mask
-        curve = reprojection_error_vs_n(data.tracker[m], data.camera[m], uvl[m], uvr[m],
-                                        rig_data, n_repeats=repeats, evaluate=evaluate.value,
-                                        reference=reference, random_state=seed)
+        curve = reprojection_error_vs_n(
+            data.tracker[m],
+            data.camera[m],
+            uvl[m],
+            uvr[m],
+            rig_data,
+            n_repeats=repeats,
+            evaluate=evaluate.value,
+            reference=reference,
+            random_state=seed,
+        )
         n25 = min(25, int(m.sum()))
-        summary["error_vs_n"] = {"n_min": curve.at(3), f"n_{n25}": curve.at(n25),
-                                 "n_all": curve.at(int(m.sum()))}
+        summary["error_vs_n"] = {
+            "n_min": curve.at(3),
+            f"n_{n25}": curve.at(n25),
+            "n_all": curve.at(int(m.sum())),
+        }
     out_dir = out if out is not None else Path("outputs") / "tracker_camera"
     with staged_output_dir(out_dir, [source]) as staging:
         atomic_write_json(staging / "tracker_camera.json", summary)
@@ -121,20 +148,26 @@ def tracker_camera(
     summary["out"] = str(Path(out_dir).resolve())
 
     t = np.asarray(summary["t"]) * 1000.0
-    lines = [f"tracker2camera from {summary['n_inliers']} of {summary['n_pairs']} pairs: "
-             f"RMS {summary['rms_m'] * 1000:.3f} mm, t = [{t[0]:.1f}, {t[1]:.1f}, {t[2]:.1f}] mm"]
+    lines = [
+        f"tracker2camera from {summary['n_inliers']} of {summary['n_pairs']} pairs: "
+        f"RMS {summary['rms_m'] * 1000:.3f} mm, t = [{t[0]:.1f}, {t[1]:.1f}, {t[2]:.1f}] mm"
+    ]
     if skipped:
-        lines.append(f"skipped {len(skipped)} stereo pair(s): "
-                     + "; ".join(s["reason"] for s in skipped[:3]))
+        lines.append(
+            f"skipped {len(skipped)} stereo pair(s): " + "; ".join(s["reason"] for s in skipped[:3])
+        )
     if "reprojection" in summary:
         r = summary["reprojection"]
-        lines.append(f"reprojection error: mean {r['mean_px']:.3f} px (left "
-                     f"{r['left_mean_px']:.3f}, right {r['right_mean_px']:.3f}), max "
-                     f"{r['max_px']:.3f} px ({r['pixels']} pixels)")
+        lines.append(
+            f"reprojection error: mean {r['mean_px']:.3f} px (left "
+            f"{r['left_mean_px']:.3f}, right {r['right_mean_px']:.3f}), max "
+            f"{r['max_px']:.3f} px ({r['pixels']} pixels)"
+        )
     if "truth" in summary:
         tr = summary["truth"]
-        lines.append(f"against the truth: {tr['rotation_deg']:.3f} deg, "
-                     f"{tr['translation_m'] * 1000:.3f} mm")
+        lines.append(
+            f"against the truth: {tr['rotation_deg']:.3f} deg, {tr['translation_m'] * 1000:.3f} mm"
+        )
     lines.append(f"results in {summary['out']}/")
     for line in lines:
         typer.echo(line, err=json_)

@@ -18,9 +18,24 @@ READ_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".txt", ".csv", ".pts")
 WRITE_SUFFIXES = (".ply", ".pcd", ".xyz")
 
 
-_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2,
-              "int16": 2, "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4,
-              "float": 4, "float32": 4, "double": 8, "float64": 8}
+_PLY_SIZES = {
+    "char": 1,
+    "uchar": 1,
+    "int8": 1,
+    "uint8": 1,
+    "short": 2,
+    "ushort": 2,
+    "int16": 2,
+    "uint16": 2,
+    "int": 4,
+    "uint": 4,
+    "int32": 4,
+    "uint32": 4,
+    "float": 4,
+    "float32": 4,
+    "double": 8,
+    "float64": 8,
+}
 
 
 def _check_complete(path: Path) -> None:
@@ -37,15 +52,21 @@ def _check_complete(path: Path) -> None:
             return  # no header: Open3D's own error (no points) follows
         stop = data.find(b"\n", end + 1)
         stop = len(data) if stop < 0 else stop + 1
-        header = dict(ln.split(None, 1) for ln in data[:stop].decode("ascii", "replace")
-                      .splitlines() if ln.strip() and not ln.startswith("#")
-                      and len(ln.split(None, 1)) == 2)
+        header = dict(
+            ln.split(None, 1)
+            for ln in data[:stop].decode("ascii", "replace").splitlines()
+            if ln.strip() and not ln.startswith("#") and len(ln.split(None, 1)) == 2
+        )
         try:
             n = int(header["POINTS"])
-            sizes = [int(a) * int(b) for a, b in zip(header["SIZE"].split(),
-                                                      header.get("COUNT", "").split()
-                                                      or ["1"] * len(header["SIZE"].split()),
-                                                      strict=True)]
+            sizes = [
+                int(a) * int(b)
+                for a, b in zip(
+                    header["SIZE"].split(),
+                    header.get("COUNT", "").split() or ["1"] * len(header["SIZE"].split()),
+                    strict=True,
+                )
+            ]
         except (KeyError, ValueError):
             return
         kind, body = header["DATA"].strip(), data[stop:]
@@ -84,8 +105,9 @@ def _check_complete(path: Path) -> None:
     else:
         return
     if have < n:
-        raise DataFormatError(f"truncated: the header declares {n} points (rows), the file "
-                              f"holds {have}", path=path)
+        raise DataFormatError(
+            f"truncated: the header declares {n} points (rows), the file holds {have}", path=path
+        )
 
 
 def _read_open3d(path: Path):

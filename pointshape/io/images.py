@@ -69,8 +69,11 @@ def read_image(path: str | Path, mode: ImageMode = "color") -> np.ndarray:
     """
     cv2 = _cv2()
     path = Path(path)
-    flags = {"color": cv2.IMREAD_COLOR, "gray": cv2.IMREAD_GRAYSCALE,
-             "unchanged": cv2.IMREAD_UNCHANGED}
+    flags = {
+        "color": cv2.IMREAD_COLOR,
+        "gray": cv2.IMREAD_GRAYSCALE,
+        "unchanged": cv2.IMREAD_UNCHANGED,
+    }
     if mode not in flags:
         raise InputError(f"mode must be one of {sorted(flags)}, got {mode!r}")
     data = _read_bytes(path, "image")
@@ -80,7 +83,9 @@ def read_image(path: str | Path, mode: ImageMode = "color") -> np.ndarray:
     if image is None or image.size == 0:
         raise DataFormatError(
             f"cannot decode as an image ({len(data)} bytes); expected one of "
-            f"{', '.join(IMAGE_SUFFIXES)}", path=path)
+            f"{', '.join(IMAGE_SUFFIXES)}",
+            path=path,
+        )
     return image
 
 
@@ -107,12 +112,16 @@ def write_image(path: str | Path, image: np.ndarray) -> Path:
         raise InputError(f"Expected a uint8 or uint16 image, got dtype {image.dtype}")
     suffix = path.suffix.lower()
     if suffix not in IMAGE_SUFFIXES:
-        raise InputError(f"{path}: unknown image suffix {path.suffix!r}; expected one of "
-                         f"{', '.join(IMAGE_SUFFIXES)}")
+        raise InputError(
+            f"{path}: unknown image suffix {path.suffix!r}; expected one of "
+            f"{', '.join(IMAGE_SUFFIXES)}"
+        )
     ok, buf = cv2.imencode(suffix, image)
     if not ok:
-        raise InputError(f"{path}: OpenCV could not encode a {image.dtype} image of shape "
-                         f"{image.shape} as {suffix}")
+        raise InputError(
+            f"{path}: OpenCV could not encode a {image.dtype} image of shape "
+            f"{image.shape} as {suffix}"
+        )
     return atomic_write_bytes(path, buf.tobytes())
 
 
@@ -137,7 +146,9 @@ def read_stereo_pair(
         hr, wr = img_r.shape[:2]
         raise DataFormatError(
             f"left and right images differ in size: left {left} is {wl}x{hl}, "
-            f"right is {wr}x{hr} (width x height); a stereo pair needs equal sizes", path=right)
+            f"right is {wr}x{hr} (width x height); a stereo pair needs equal sizes",
+            path=right,
+        )
     return img_l, img_r
 
 
@@ -179,7 +190,9 @@ def find_stereo_pairs(folder: str | Path) -> tuple[list[tuple[Path, Path]], list
         raise DataFormatError(
             f"no stereo pairs found: expected images named left<N> and right<N> with matching "
             f"numbers (e.g. left01.jpg, right01.jpg); found {len(found['left'])} left and "
-            f"{len(found['right'])} right images", path=folder)
+            f"{len(found['right'])} right images",
+            path=folder,
+        )
     return [(found["left"][n], found["right"][n]) for n in common], unmatched
 
 
@@ -189,16 +202,18 @@ def find_stereo_pairs(folder: str | Path) -> tuple[list[tuple[Path, Path]], list
 def _disparity_from_png(path: Path, scale: float) -> np.ndarray:
     raw = read_image(path, "unchanged")
     if raw.ndim == 3:
-        if raw.shape[2] >= 3 and np.array_equal(raw[..., 0], raw[..., 1]) and np.array_equal(
-                raw[..., 1], raw[..., 2]):
+        if (
+            raw.shape[2] >= 3
+            and np.array_equal(raw[..., 0], raw[..., 1])
+            and np.array_equal(raw[..., 1], raw[..., 2])
+        ):
             raw = raw[..., 0]
         else:
             raise DataFormatError(
-                f"expected a single-channel disparity image, got {raw.shape[2]} channels",
-                path=path)
+                f"expected a single-channel disparity image, got {raw.shape[2]} channels", path=path
+            )
     if raw.dtype not in (np.uint8, np.uint16):
-        raise DataFormatError(f"expected an 8- or 16-bit disparity PNG, got {raw.dtype}",
-                              path=path)
+        raise DataFormatError(f"expected an 8- or 16-bit disparity PNG, got {raw.dtype}", path=path)
     disp = raw.astype(np.float32) / np.float32(scale)
     disp[raw == 0] = np.nan
     return disp
@@ -228,7 +243,8 @@ def _check_float_disparity(arr: np.ndarray, path: Path) -> np.ndarray:
     if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.number):
         raise DataFormatError(
             f"expected a 2-D numeric disparity array, got shape {arr.shape} dtype {arr.dtype}",
-            path=path)
+            path=path,
+        )
     disp = arr.astype(np.float32)
     disp[~np.isfinite(disp)] = np.nan
     return disp
@@ -250,12 +266,17 @@ def read_pfm(path: str | Path) -> np.ndarray:
     path = Path(path)
     data = _read_bytes(path, "PFM file")
     if not data.startswith((b"Pf", b"PF")):
-        raise DataFormatError("not a PFM file: expected the header 'Pf' (grey) or 'PF' (colour)",
-                              path=path, line=1)
+        raise DataFormatError(
+            "not a PFM file: expected the header 'Pf' (grey) or 'PF' (colour)", path=path, line=1
+        )
     m = _PFM_HEADER.match(data)
     if m is None:
-        raise DataFormatError("PFM header: expected 'Pf', integer width and height, and a float "
-                              "scale, each followed by white space", path=path, line=1)
+        raise DataFormatError(
+            "PFM header: expected 'Pf', integer width and height, and a float "
+            "scale, each followed by white space",
+            path=path,
+            line=1,
+        )
     width, height, scale = int(m.group(2)), int(m.group(3)), float(m.group(4))
     if width <= 0 or height <= 0 or scale == 0:
         raise DataFormatError(f"PFM header: bad size {width}x{height} or zero scale", path=path)
@@ -266,7 +287,10 @@ def read_pfm(path: str | Path) -> np.ndarray:
     if len(data) - header_end < count * 4:
         raise DataFormatError(
             f"PFM raster truncated: expected {count * 4} bytes for {width}x{height}x{channels}, "
-            f"got {len(data) - header_end}", path=path, offset=header_end)
+            f"got {len(data) - header_end}",
+            path=path,
+            offset=header_end,
+        )
     img = np.frombuffer(data, dtype=dtype, count=count, offset=header_end)
     img = img.reshape((height, width, channels) if channels == 3 else (height, width))
     return np.ascontiguousarray(img[::-1]).astype(np.float32)
@@ -287,8 +311,12 @@ def _disparity_from_pfm(path: Path, scale: float) -> np.ndarray:
 
 
 _DISPARITY_READERS: dict[str, Callable[[Path, float], np.ndarray]] = {
-    ".png": _disparity_from_png, ".pgm": _disparity_from_png, ".tif": _disparity_from_png,
-    ".tiff": _disparity_from_png, ".npy": _disparity_from_npy, ".npz": _disparity_from_npy,
+    ".png": _disparity_from_png,
+    ".pgm": _disparity_from_png,
+    ".tif": _disparity_from_png,
+    ".tiff": _disparity_from_png,
+    ".npy": _disparity_from_npy,
+    ".npz": _disparity_from_npy,
     ".pfm": _disparity_from_pfm,
 }
 
@@ -317,7 +345,9 @@ def read_disparity(path: str | Path, scale: float = 1.0) -> np.ndarray:
     if reader is None:
         raise DataFormatError(
             f"unknown disparity file type {path.suffix!r}; expected one of "
-            f"{', '.join(sorted(_DISPARITY_READERS))}", path=path)
+            f"{', '.join(sorted(_DISPARITY_READERS))}",
+            path=path,
+        )
     if not path.exists():
         raise DataFormatError("disparity file not found", path=path)
     return reader(path, scale)
@@ -369,8 +399,10 @@ def side_by_side(left: np.ndarray, right: np.ndarray, lines: int = 16) -> np.nda
     left, right = np.asarray(left), np.asarray(right)
     if left.shape[:2] != right.shape[:2]:
         raise InputError(f"left {left.shape[:2]} and right {right.shape[:2]} differ in size")
-    halves = [cv2.cvtColor(im, cv2.COLOR_GRAY2BGR) if im.ndim == 2 else im[..., :3]
-              for im in (left, right)]
+    halves = [
+        cv2.cvtColor(im, cv2.COLOR_GRAY2BGR) if im.ndim == 2 else im[..., :3]
+        for im in (left, right)
+    ]
     out = np.ascontiguousarray(np.concatenate(halves, axis=1).astype(np.uint8))
     h = out.shape[0]
     for i in range(lines):

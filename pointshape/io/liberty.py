@@ -53,18 +53,29 @@ _FIELD_NAMES: dict[str, tuple[str, ...]] = {
 
 #: Record header of a binary record: magic, station, command, error, reserved, payload size.
 BINARY_HEADER = np.dtype(
-    [("magic", "S2"), ("station", "u1"), ("command", "u1"), ("error", "u1"),
-     ("reserved", "u1"), ("size", "<u2")]
+    [
+        ("magic", "S2"),
+        ("station", "u1"),
+        ("command", "u1"),
+        ("error", "u1"),
+        ("reserved", "u1"),
+        ("size", "<u2"),
+    ]
 )
-_BINARY_TYPES = {"position": "<f4", "euler": "<f4", "quaternion": "<f4",
-                 "timestamp": "<u4", "framecount": "<u4"}
+_BINARY_TYPES = {
+    "position": "<f4",
+    "euler": "<f4",
+    "quaternion": "<f4",
+    "timestamp": "<u4",
+    "framecount": "<u4",
+}
 
 # Fixed-width ASCII formats of the values (what the device writes is fixed width too).
 _ASCII_FORMAT = {
-    "position": " %9.4f",   # 0.0001 in / cm resolution, well below the 0.8 mm error floor
-    "euler": " %9.3f",      # 0.001 deg
+    "position": " %9.4f",  # 0.0001 in / cm resolution, well below the 0.8 mm error floor
+    "euler": " %9.3f",  # 0.001 deg
     "quaternion": " %9.6f",
-    "timestamp": " %10d",   # milliseconds
+    "timestamp": " %10d",  # milliseconds
     "framecount": " %8d",
 }
 
@@ -81,9 +92,9 @@ class _Layout:
     """Which values a record holds, from the output list."""
 
     items: tuple[int, ...]
-    kinds: tuple[str, ...]          # value items in order ("position", "euler", ...)
-    columns: dict[str, slice]       # kind -> columns of the value table
-    names: tuple[str, ...]          # name of every value column
+    kinds: tuple[str, ...]  # value items in order ("position", "euler", ...)
+    columns: dict[str, slice]  # kind -> columns of the value table
+    names: tuple[str, ...]  # name of every value column
 
     @property
     def n_values(self) -> int:
@@ -158,7 +169,9 @@ def _check_stations_present(station: np.ndarray, stations: Mapping[int, str], pa
         miss = ", ".join(_station_label(s, stations) for s in missing)
         raise DataFormatError(
             f"station {miss} missing: the recording holds only station {have}, "
-            f"the device config expects stations {need}", path=path)
+            f"the device config expects stations {need}",
+            path=path,
+        )
 
 
 def _read_bytes(path: Path) -> bytes:
@@ -175,8 +188,9 @@ def _read_bytes(path: Path) -> bytes:
 # --------------------------------------------------------------------------- row checks
 
 
-def _row_problem(layout: _Layout, station: int, values: np.ndarray,
-                 stations: Mapping[int, str] | None) -> str | None:
+def _row_problem(
+    layout: _Layout, station: int, values: np.ndarray, stations: Mapping[int, str] | None
+) -> str | None:
     """What is wrong with one parsed record (``None`` if nothing): the one message source."""
     if not 1 <= station <= _MAX_STATION:
         return f"station {station} is not a station number (expected 1-{_MAX_STATION})"
@@ -193,8 +207,9 @@ def _row_problem(layout: _Layout, station: int, values: np.ndarray,
     return None
 
 
-def _bad_rows(layout: _Layout, station: np.ndarray, values: np.ndarray,
-              stations: Mapping[int, str] | None) -> np.ndarray:
+def _bad_rows(
+    layout: _Layout, station: np.ndarray, values: np.ndarray, stations: Mapping[int, str] | None
+) -> np.ndarray:
     """Vectorised :func:`_row_problem`: mask of records with a problem."""
     bad = (station < 1) | (station > _MAX_STATION) | ~np.isfinite(values).all(axis=1)
     if stations is not None:
@@ -268,8 +283,14 @@ def quaternion_from_euler_deg(euler_deg: np.typing.ArrayLike) -> np.ndarray:
 
 
 def _screen(
-    path: Path, layout: _Layout, station: np.ndarray, values: np.ndarray, loc: np.ndarray,
-    stations: Mapping[int, str] | None, on_error: str, loc_is_offset: bool,
+    path: Path,
+    layout: _Layout,
+    station: np.ndarray,
+    values: np.ndarray,
+    loc: np.ndarray,
+    stations: Mapping[int, str] | None,
+    on_error: str,
+    loc_is_offset: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
     """Check parsed records: raise on the first bad one, or drop them and return their locations."""
     bad = _bad_rows(layout, station, values, stations)
@@ -285,9 +306,17 @@ def _screen(
 
 
 def _build_recording(
-    path: Path, layout: _Layout, station: np.ndarray, values: np.ndarray,
-    skipped: list[int], n_skipped: int, *, scale: float,
-    stations: Mapping[int, str] | None, sample_rate_hz: float | None, loc_is_offset: bool,
+    path: Path,
+    layout: _Layout,
+    station: np.ndarray,
+    values: np.ndarray,
+    skipped: list[int],
+    n_skipped: int,
+    *,
+    scale: float,
+    stations: Mapping[int, str] | None,
+    sample_rate_hz: float | None,
+    loc_is_offset: bool,
 ) -> TrackerRecording:
     """Turn screened records into a recording (empty and missing-station checks first)."""
     what = "records" if loc_is_offset else "lines"
@@ -295,9 +324,12 @@ def _build_recording(
         if n_skipped:
             raise DataFormatError(
                 f"no valid tracker records: all {n_skipped} {what} were skipped as bad "
-                f"(first bad at {'byte' if loc_is_offset else 'line'} {skipped[0]})", path=path)
-        raise DataFormatError(f"empty file: expected tracker {what} ({layout.describe()})",
-                              path=path)
+                f"(first bad at {'byte' if loc_is_offset else 'line'} {skipped[0]})",
+                path=path,
+            )
+        raise DataFormatError(
+            f"empty file: expected tracker {what} ({layout.describe()})", path=path
+        )
     if stations is not None:
         _check_stations_present(station, stations, path)
 
@@ -321,13 +353,19 @@ def _build_recording(
             raise ConfigError(
                 f"{path}: sample_rate_hz is needed to time the samples: the output list "
                 f"{','.join(map(str, layout.items))} has no timestamp (item 8); set it in the "
-                "device config or pass sample_rate_hz")
+                "device config or pass sample_rate_hz"
+            )
         ticks = (counter - counter[0]) if counter is not None else frame
         time = ticks / float(sample_rate_hz)
     return TrackerRecording(
-        station=station.astype(np.int64), position=position, euler_deg=euler,
-        time=np.asarray(time, dtype=np.float64), frame=frame.astype(np.int64), source=path,
-        n_skipped=n_skipped, skipped_lines=skipped[:_MAX_SKIPPED_KEPT],
+        station=station.astype(np.int64),
+        position=position,
+        euler_deg=euler,
+        time=np.asarray(time, dtype=np.float64),
+        frame=frame.astype(np.int64),
+        source=path,
+        n_skipped=n_skipped,
+        skipped_lines=skipped[:_MAX_SKIPPED_KEPT],
     )
 
 
@@ -344,8 +382,10 @@ def _check_rate(sample_rate_hz: float | None) -> float | None:
 
 
 def _check_reader_args(
-    units: str | None, output_list: Sequence[int],
-    stations: Mapping[int, str] | Iterable[int] | None, on_error: str,
+    units: str | None,
+    output_list: Sequence[int],
+    stations: Mapping[int, str] | Iterable[int] | None,
+    on_error: str,
     sample_rate_hz: float | None,
 ) -> tuple[float, _Layout, float | None, dict[int, str] | None]:
     """The Liberty readers' arguments, checked: (scale, layout, rate, station names)."""
@@ -369,8 +409,9 @@ def _is_alpha(c: np.ndarray) -> np.ndarray:
     return ((c | np.uint8(32)) - np.uint8(97)) < 26
 
 
-def _parse_fixed_width(data: bytes, layout: _Layout,
-                       n_lines: int) -> tuple[np.ndarray, np.ndarray] | None:
+def _parse_fixed_width(
+    data: bytes, layout: _Layout, n_lines: int
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Fast path for lines that all have one length and one column layout.
 
     That is what the device (and :func:`write_liberty_ascii`) writes: fixed-width,
@@ -396,11 +437,11 @@ def _parse_fixed_width(data: bytes, layout: _Layout,
     tokens = [(m.start(), m.end()) for m in re.finditer(rb"\S+", first)]
     if len(tokens) != 1 + layout.n_values or tokens[0][0] > 2:
         return None
-    tok0 = first[tokens[0][0]:tokens[0][1]]
+    tok0 = first[tokens[0][0] : tokens[0][1]]
     if _STATION_RE.match(tok0.decode("ascii", "replace")) is None:
         return None
     st_end = tokens[0][1]
-    if tok0[-1:].isdigit() and first[st_end:st_end + 2] == b"  ":
+    if tok0[-1:].isdigit() and first[st_end : st_end + 2] == b"  ":
         st_end += 1  # the flag column (a space in the first line, maybe a letter elsewhere)
     cols = np.ascontiguousarray(rows[:, :content].T)
     zero = np.uint8(48)
@@ -454,7 +495,7 @@ def _parse_fixed_width(data: bytes, layout: _Layout,
                 ok &= d <= 9
                 mant *= 10
                 mant += d
-        v = mant / 10.0 ** n_frac
+        v = mant / 10.0**n_frac
         values[:, f] = np.where(neg, -v, v)
         start = end
     if start != content or not ok.all():
@@ -514,8 +555,9 @@ def _parse_general(data: bytes, layout: _Layout) -> tuple[np.ndarray, np.ndarray
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "input contained no data": the shape says so
-            values = np.loadtxt(io.StringIO(cleaned.decode("ascii")), dtype=np.float64,
-                                comments=None, ndmin=2)
+            values = np.loadtxt(
+                io.StringIO(cleaned.decode("ascii")), dtype=np.float64, comments=None, ndmin=2
+            )
     except ValueError:
         return None
     if values.shape != (n, layout.n_values):
@@ -524,8 +566,12 @@ def _parse_general(data: bytes, layout: _Layout) -> tuple[np.ndarray, np.ndarray
 
 
 def _parse_slow(
-    data: bytes, first_line: int, layout: _Layout, path: Path,
-    stations: Mapping[int, str] | None, on_error: str,
+    data: bytes,
+    first_line: int,
+    layout: _Layout,
+    path: Path,
+    stations: Mapping[int, str] | None,
+    on_error: str,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
     """Line by line: the exact first problem (raise) or every bad line (skip).
 
@@ -551,18 +597,24 @@ def _parse_slow(
                 continue  # blank lines carry nothing
             m = _STATION_RE.match(tokens[0])
             if m is None:
-                problem = (f"first field {tokens[0]!r} is not a station number (expected 1-3 "
-                           "digits, optionally followed by one flag letter, e.g. 1, 01, 1A)")
+                problem = (
+                    f"first field {tokens[0]!r} is not a station number (expected 1-3 "
+                    "digits, optionally followed by one flag letter, e.g. 1, 01, 1A)"
+                )
             elif len(tokens) - 1 != k:
-                problem = (f"expected {k} numbers after the station ({layout.describe()}), "
-                           f"got {len(tokens) - 1}")
+                problem = (
+                    f"expected {k} numbers after the station ({layout.describe()}), "
+                    f"got {len(tokens) - 1}"
+                )
             else:
                 for j, tok in enumerate(tokens[1:]):
                     try:
                         row[j] = float(tok)
                     except ValueError:
-                        problem = (f"field {j + 2} ({layout.names[j]}) {tok!r} is not a number "
-                                   "(expected a decimal number)")
+                        problem = (
+                            f"field {j + 2} ({layout.names[j]}) {tok!r} is not a number "
+                            "(expected a decimal number)"
+                        )
                         break
                 if problem is None:
                     station = int(m.group(1))
@@ -575,8 +627,12 @@ def _parse_slow(
         st.append(station)
         vals.append(row)
         locs.append(number)
-    return (np.asarray(st, dtype=np.int64), np.asarray(vals, dtype=np.float64).reshape(-1, k),
-            np.asarray(locs, dtype=np.int64), skipped)
+    return (
+        np.asarray(st, dtype=np.int64),
+        np.asarray(vals, dtype=np.float64).reshape(-1, k),
+        np.asarray(locs, dtype=np.int64),
+        skipped,
+    )
 
 
 #: Lines per chunk: each chunk is parsed vectorised, or line by line if it has a bad line.
@@ -584,11 +640,15 @@ CHUNK_LINES = 1 << 13
 
 
 def _parse_ascii(
-    data: bytes, layout: _Layout, path: Path, stations: Mapping[int, str] | None, on_error: str,
+    data: bytes,
+    layout: _Layout,
+    path: Path,
+    stations: Mapping[int, str] | None,
+    on_error: str,
 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """Parse chunk by chunk (in order, so the first bad line is the one reported)."""
     nl = np.flatnonzero(np.frombuffer(data, dtype=np.uint8) == _NL)
-    bounds = [0] + (nl[CHUNK_LINES - 1::CHUNK_LINES] + 1).tolist()
+    bounds = [0] + (nl[CHUNK_LINES - 1 :: CHUNK_LINES] + 1).tolist()
     if bounds[-1] != len(data):
         bounds.append(len(data))
     st_parts, val_parts, skipped = [], [], []
@@ -597,16 +657,17 @@ def _parse_ascii(
         first_line = c * CHUNK_LINES + 1
         n_lines = (c + 1) * CHUNK_LINES if hi < len(data) else nl.size
         n_lines -= c * CHUNK_LINES
-        parsed = (_parse_fixed_width(chunk, layout, n_lines)
-                  or _parse_general(chunk, layout))
+        parsed = _parse_fixed_width(chunk, layout, n_lines) or _parse_general(chunk, layout)
         if parsed is not None:
             station, values = parsed
             loc = np.arange(first_line, first_line + station.shape[0])
-            station, values, loc, bad = _screen(path, layout, station, values, loc, stations,
-                                                on_error, loc_is_offset=False)
+            station, values, loc, bad = _screen(
+                path, layout, station, values, loc, stations, on_error, loc_is_offset=False
+            )
         else:
-            station, values, loc, bad = _parse_slow(chunk, first_line, layout, path, stations,
-                                                    on_error)
+            station, values, loc, bad = _parse_slow(
+                chunk, first_line, layout, path, stations, on_error
+            )
         st_parts.append(station)
         val_parts.append(values)
         skipped.extend(bad)
@@ -658,17 +719,29 @@ def read_liberty_ascii(
         Bad ``units``, ``output_list``, ``on_error`` or ``sample_rate_hz``.
     """
     path = Path(path)
-    scale, layout, rate, names = _check_reader_args(units, output_list, stations, on_error,
-                                                    sample_rate_hz)
+    scale, layout, rate, names = _check_reader_args(
+        units, output_list, stations, on_error, sample_rate_hz
+    )
     data = _read_bytes(path)
     if not data or data.isspace():
-        raise DataFormatError(f"empty file: expected Liberty ASCII lines ({layout.describe()})",
-                              path=path)
+        raise DataFormatError(
+            f"empty file: expected Liberty ASCII lines ({layout.describe()})", path=path
+        )
     if not data.endswith(b"\n"):
         data += b"\n"
     station, values, skipped = _parse_ascii(data, layout, path, names, on_error)
-    return _build_recording(path, layout, station, values, skipped, len(skipped), scale=scale,
-                            stations=names, sample_rate_hz=rate, loc_is_offset=False)
+    return _build_recording(
+        path,
+        layout,
+        station,
+        values,
+        skipped,
+        len(skipped),
+        scale=scale,
+        stations=names,
+        sample_rate_hz=rate,
+        loc_is_offset=False,
+    )
 
 
 # --------------------------------------------------------------------------- binary
@@ -704,14 +777,16 @@ def read_liberty_binary(
         NaN/inf, unknown or missing station, empty file.
     """
     path = Path(path)
-    scale, layout, rate, names = _check_reader_args(units, output_list, stations, on_error,
-                                                    sample_rate_hz)
+    scale, layout, rate, names = _check_reader_args(
+        units, output_list, stations, on_error, sample_rate_hz
+    )
     rec = _binary_dtype(layout)
     payload = rec.itemsize - BINARY_HEADER.itemsize
     data = _read_bytes(path)
     if not data:
-        raise DataFormatError(f"empty file: expected Liberty binary records ({layout.describe()})",
-                              path=path)
+        raise DataFormatError(
+            f"empty file: expected Liberty binary records ({layout.describe()})", path=path
+        )
     arr = None
     if len(data) % rec.itemsize == 0:
         arr = np.frombuffer(data, dtype=rec)
@@ -723,37 +798,58 @@ def read_liberty_binary(
     else:
         good, skipped = _walk_binary(data, rec.itemsize, payload, layout, path, on_error)
         offsets = np.asarray(good, dtype=np.int64)
-        arr = np.frombuffer(b"".join(data[o:o + rec.itemsize] for o in good), dtype=rec)
+        arr = np.frombuffer(b"".join(data[o : o + rec.itemsize] for o in good), dtype=rec)
     station = arr["station"].astype(np.int64)
-    values = np.column_stack([arr[kind].astype(np.float64) for kind in layout.kinds]) \
-        if arr.shape[0] else np.zeros((0, layout.n_values))
-    station, values, _, bad = _screen(path, layout, station, values, offsets, names, on_error,
-                                      loc_is_offset=True)
+    values = (
+        np.column_stack([arr[kind].astype(np.float64) for kind in layout.kinds])
+        if arr.shape[0]
+        else np.zeros((0, layout.n_values))
+    )
+    station, values, _, bad = _screen(
+        path, layout, station, values, offsets, names, on_error, loc_is_offset=True
+    )
     skipped = sorted(skipped + bad)
-    return _build_recording(path, layout, station, values, skipped, len(skipped), scale=scale,
-                            stations=names, sample_rate_hz=rate, loc_is_offset=True)
+    return _build_recording(
+        path,
+        layout,
+        station,
+        values,
+        skipped,
+        len(skipped),
+        scale=scale,
+        stations=names,
+        sample_rate_hz=rate,
+        loc_is_offset=True,
+    )
 
 
-def _walk_binary(data: bytes, size: int, payload: int, layout: _Layout, path: Path,
-                 on_error: str) -> tuple[list[int], list[int]]:
+def _walk_binary(
+    data: bytes, size: int, payload: int, layout: _Layout, path: Path, on_error: str
+) -> tuple[list[int], list[int]]:
     """Record by record: offsets of the good records, and of the skipped ones."""
     good, skipped = [], []
     offset, n = 0, len(data)
     while offset < n:
         problem = None
         if n - offset < BINARY_HEADER.itemsize:
-            problem = (f"truncated record header: {n - offset} bytes left, expected "
-                       f"{BINARY_HEADER.itemsize}")
-        elif data[offset:offset + 2] != b"LY":
-            problem = f"bad record start {data[offset:offset + 2]!r}: expected b'LY'"
+            problem = (
+                f"truncated record header: {n - offset} bytes left, expected "
+                f"{BINARY_HEADER.itemsize}"
+            )
+        elif data[offset : offset + 2] != b"LY":
+            problem = f"bad record start {data[offset : offset + 2]!r}: expected b'LY'"
         else:
-            declared = int.from_bytes(data[offset + 6:offset + 8], "little")
+            declared = int.from_bytes(data[offset + 6 : offset + 8], "little")
             if declared != payload:
-                problem = (f"record payload size {declared} bytes does not match the output "
-                           f"list: expected {payload} ({layout.describe()})")
+                problem = (
+                    f"record payload size {declared} bytes does not match the output "
+                    f"list: expected {payload} ({layout.describe()})"
+                )
             elif n - offset < size:
-                problem = (f"truncated record: {n - offset} bytes left, expected {size} "
-                           f"(8-byte header + {payload} bytes)")
+                problem = (
+                    f"truncated record: {n - offset} bytes left, expected {size} "
+                    f"(8-byte header + {payload} bytes)"
+                )
         if problem is None:
             good.append(offset)
             offset += size
@@ -789,8 +885,12 @@ def _recording_values(recording: TrackerRecording, units: str, layout: _Layout) 
     return out
 
 
-def write_liberty_ascii(path: str | Path, recording: TrackerRecording, units: str = "cm",
-                        output_list: Sequence[int] = (2, 4, 1)) -> Path:
+def write_liberty_ascii(
+    path: str | Path,
+    recording: TrackerRecording,
+    units: str = "cm",
+    output_list: Sequence[int] = (2, 4, 1),
+) -> Path:
     """Write a recording as the Liberty writes it in ASCII mode.
 
     One line per sample (station per frame): the station as two digits, a flag character
@@ -816,16 +916,21 @@ def write_liberty_ascii(path: str | Path, recording: TrackerRecording, units: st
     columns = _recording_values(recording, units, layout)
     if len(recording) == 0:
         return atomic_write_bytes(path, b"")
-    fmt = "%02d " + "".join(_ASCII_FORMAT[kind] * c.shape[1]
-                            for kind, c in zip(layout.kinds, columns, strict=True))
+    fmt = "%02d " + "".join(
+        _ASCII_FORMAT[kind] * c.shape[1] for kind, c in zip(layout.kinds, columns, strict=True)
+    )
     table = np.column_stack([np.asarray(recording.station, dtype=np.float64)] + columns)
     buf = io.StringIO()
     np.savetxt(buf, table, fmt=fmt, delimiter="", newline="\r\n")
     return atomic_write_bytes(path, buf.getvalue().encode("ascii"))
 
 
-def write_liberty_binary(path: str | Path, recording: TrackerRecording, units: str = "cm",
-                         output_list: Sequence[int] = (2, 4)) -> Path:
+def write_liberty_binary(
+    path: str | Path,
+    recording: TrackerRecording,
+    units: str = "cm",
+    output_list: Sequence[int] = (2, 4),
+) -> Path:
     """Write a recording as Liberty binary (``F1``) records.
 
     Parameters

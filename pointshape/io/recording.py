@@ -56,5 +56,11 @@ class TrackerRecording:
     def of_station(self, station: int) -> TrackerRecording:
         """The samples of one station only."""
         m = self.station == station
-        return TrackerRecording(self.station[m], self.position[m], self.euler_deg[m],
-                                self.time[m], self.frame[m], self.source)
+        return TrackerRecording(
+            self.station[m],
+            self.position[m],
+            self.euler_deg[m],
+            self.time[m],
+            self.frame[m],
+            self.source,
+        )

@@ -45,22 +45,28 @@ def format_of(path: str | Path) -> str:
         known = ", ".join(f"{s} ({f})" for s, f in SUFFIXES.items())
         raise DataFormatError(
             f"cannot tell the tracker format from the suffix {suffix or '(none)'!r}: expected "
-            f"one of {known}, or pass the format explicitly", path=path) from None
+            f"one of {known}, or pass the format explicitly",
+            path=path,
+        ) from None
 
 
 def find_tracker_file(folder: str | Path) -> Path:
     """The one tracker file (by suffix) in ``folder``; an error if there are none or several."""
     folder = Path(folder)
-    found = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES
-                   and not p.name.startswith("."))
+    found = sorted(
+        p
+        for p in folder.iterdir()
+        if p.is_file() and p.suffix.lower() in SUFFIXES and not p.name.startswith(".")
+    )
     if len(found) == 1:
         return found[0]
     suffixes = ", ".join(SUFFIXES)
     if not found:
         raise DataFormatError(f"folder holds no tracker file (suffixes {suffixes})", path=folder)
     names = ", ".join(p.name for p in found)
-    raise DataFormatError(f"folder holds several tracker files ({names}): pass one of them",
-                          path=folder)
+    raise DataFormatError(
+        f"folder holds several tracker files ({names}): pass one of them", path=folder
+    )
 
 
 def check_sensor_offset_m(v: list[float] | None) -> list[float] | None:
@@ -74,8 +80,7 @@ def check_sensor_offset_m(v: list[float] | None) -> list[float] | None:
     if len(v) != 3 or not np.all(np.isfinite(v)):
         raise ValueError(f"expected 3 finite numbers (metres), got {v}")
     if np.linalg.norm(v) > 0.1:
-        raise ValueError(f"offset of {np.linalg.norm(v):.3f} m is not a few mm: "
-                         "give it in metres")
+        raise ValueError(f"offset of {np.linalg.norm(v):.3f} m is not a few mm: give it in metres")
     return v
 
 
@@ -107,10 +112,8 @@ class DeviceConfig(BaseModel):
     units: Literal["in", "cm", "m"] = "in"
     output_list: list[int] = Field(default_factory=lambda: [2, 4, 1], min_length=1)
     sample_rate_hz: float = Field(240.0, gt=0, le=100_000)
-    stations: dict[int, str] = Field(default_factory=lambda: {1: "thumb", 2: "index"},
-                                     min_length=1)
-    tracker2world: list[list[float]] = Field(
-        default_factory=lambda: np.eye(4).tolist())
+    stations: dict[int, str] = Field(default_factory=lambda: {1: "thumb", 2: "index"}, min_length=1)
+    tracker2world: list[list[float]] = Field(default_factory=lambda: np.eye(4).tolist())
     sensor_offset_m: list[float] | None = None
 
     @field_validator("output_list")
@@ -157,7 +160,7 @@ def load_device_config(path: str | Path) -> DeviceConfig:
         Missing file, bad YAML, unknown key or bad value: every problem as
         ``file:line: key: message``.
     """
-    from pointshape.pipeline.yamlio import load_model
+    from pointshape.io.yamlio import load_model
 
     return load_model(path, DeviceConfig)[0]
 
@@ -204,12 +207,15 @@ def read_tracker(
     elif format in ("liberty-ascii", "liberty-binary", "csv"):
         fmt = format
     else:
-        raise ConfigError(f"format: expected auto, liberty-ascii, liberty-binary or csv, "
-                          f"got {format!r}")
+        raise ConfigError(
+            f"format: expected auto, liberty-ascii, liberty-binary or csv, got {format!r}"
+        )
     if units is None:
         if device is None:
-            raise ConfigError(f"{path}: units not given: pass units ('in', 'cm', 'm') or a "
-                              "device config (units are never guessed)")
+            raise ConfigError(
+                f"{path}: units not given: pass units ('in', 'cm', 'm') or a "
+                "device config (units are never guessed)"
+            )
         units = device.units
     if stations is None and device is not None:
         stations = device.stations
@@ -220,5 +226,11 @@ def read_tracker(
     if sample_rate_hz is None:
         sample_rate_hz = device.sample_rate_hz if device is not None else LIBERTY_RATE_HZ
     reader = read_liberty_ascii if fmt == "liberty-ascii" else read_liberty_binary
-    return reader(path, units, output_list=output_list, stations=stations, on_error=on_error,
-                  sample_rate_hz=sample_rate_hz)
+    return reader(
+        path,
+        units,
+        output_list=output_list,
+        stations=stations,
+        on_error=on_error,
+        sample_rate_hz=sample_rate_hz,
+    )

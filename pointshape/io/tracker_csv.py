@@ -40,28 +40,34 @@ def _header(text: str, path: Path) -> tuple[int, list[str], dict[str, int]]:
     """Line number of the header, its names, and the column of each known name."""
     found = next(((i, ln) for i, ln in enumerate(text.split("\n"), start=1) if ln.strip()), None)
     if found is None:
-        raise DataFormatError("empty file: expected a CSV header with "
-                              + ", ".join(REQUIRED_COLUMNS), path=path)
+        raise DataFormatError(
+            "empty file: expected a CSV header with " + ", ".join(REQUIRED_COLUMNS), path=path
+        )
     number, line = found
     names = [n.strip().lower() for n in next(csv.reader([line]))]
     where: dict[str, int] = {}
     for i, name in enumerate(names):
         if name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
             if name in where:
-                raise DataFormatError(f"column {name!r} appears twice in the header",
-                                      path=path, line=number)
+                raise DataFormatError(
+                    f"column {name!r} appears twice in the header", path=path, line=number
+                )
             where[name] = i
     missing = [c for c in REQUIRED_COLUMNS if c not in where]
     if missing:
         raise DataFormatError(
             f"missing column{'s' if len(missing) > 1 else ''} {', '.join(map(repr, missing))}: "
             f"the header has {', '.join(names)}; expected {', '.join(REQUIRED_COLUMNS)} "
-            "(any order, case-insensitive)", path=path, line=number)
+            "(any order, case-insensitive)",
+            path=path,
+            line=number,
+        )
     return number, names, where
 
 
-def _row_problem(row: np.ndarray, names: list[str], where: dict[str, int],
-                 stations: Mapping[int, str] | None) -> str | None:
+def _row_problem(
+    row: np.ndarray, names: list[str], where: dict[str, int], stations: Mapping[int, str] | None
+) -> str | None:
     for name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
         if name in where and not np.isfinite(row[where[name]]):
             return f"column {name!r} is {row[where[name]]} (expected a finite number)"
@@ -74,8 +80,9 @@ def _row_problem(row: np.ndarray, names: list[str], where: dict[str, int],
     return None
 
 
-def _bad_rows(table: np.ndarray, where: dict[str, int],
-              stations: Mapping[int, str] | None) -> np.ndarray:
+def _bad_rows(
+    table: np.ndarray, where: dict[str, int], stations: Mapping[int, str] | None
+) -> np.ndarray:
     used = [where[c] for c in REQUIRED_COLUMNS + OPTIONAL_COLUMNS if c in where]
     bad = ~np.isfinite(table[:, used]).all(axis=1)
     s = table[:, where["station"]]
@@ -126,8 +133,9 @@ def read_tracker_csv(
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
-        raise DataFormatError(f"not UTF-8 text (byte 0x{raw[exc.start]:02x})",
-                              path=path, line=line) from None
+        raise DataFormatError(
+            f"not UTF-8 text (byte 0x{raw[exc.start]:02x})", path=path, line=line
+        ) from None
     header_line, names, where = _header(text, path)
     body = text.split("\n", header_line)[header_line] if text.count("\n") >= header_line else ""
     n_cols = len(names)
@@ -138,16 +146,16 @@ def read_tracker_csv(
 
     table = None
     try:
-        table = np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, comments=None,
-                           ndmin=2)
+        table = np.loadtxt(
+            io.StringIO(body), delimiter=",", dtype=np.float64, comments=None, ndmin=2
+        )
     except ValueError:
         table = None
     if table is not None and table.shape == (len(data_lines), n_cols):
         lines = np.array(data_lines, dtype=np.int64)
         skipped: list[int] = []
     else:
-        table, lines, skipped = _parse_slow(body_lines, header_line, names, where, path,
-                                            on_error)
+        table, lines, skipped = _parse_slow(body_lines, header_line, names, where, path, on_error)
 
     bad = _bad_rows(table, where, names_of)
     if bad.any():
@@ -159,8 +167,11 @@ def read_tracker_csv(
         table, lines = table[~bad], lines[~bad]
     if table.shape[0] == 0:
         if skipped:
-            raise DataFormatError(f"no valid rows: all {len(skipped)} rows were skipped as bad "
-                                  f"(first bad at line {skipped[0]})", path=path)
+            raise DataFormatError(
+                f"no valid rows: all {len(skipped)} rows were skipped as bad "
+                f"(first bad at line {skipped[0]})",
+                path=path,
+            )
         raise DataFormatError("no data rows after the header", path=path, line=header_line)
     station = table[:, where["station"]].astype(np.int64)
     if names_of is not None:
@@ -182,8 +193,14 @@ def read_tracker_csv(
     )
 
 
-def _parse_slow(body_lines: list[str], header_line: int, names: list[str], where: dict[str, int],
-                path: Path, on_error: str) -> tuple[np.ndarray, np.ndarray, list[int]]:
+def _parse_slow(
+    body_lines: list[str],
+    header_line: int,
+    names: list[str],
+    where: dict[str, int],
+    path: Path,
+    on_error: str,
+) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """Row by row with the csv module: the exact first problem, or every bad row."""
     n_cols = len(names)
     rows, lines, skipped = [], [], []
@@ -199,8 +216,9 @@ def _parse_slow(body_lines: list[str], header_line: int, names: list[str], where
         else:
             problem = None
         if problem is None and len(fields) != n_cols:
-            problem = f"expected {n_cols} fields (as the header: {', '.join(names)}), " \
-                      f"got {len(fields)}"
+            problem = (
+                f"expected {n_cols} fields (as the header: {', '.join(names)}), got {len(fields)}"
+            )
         row = np.full(n_cols, np.nan)
         if problem is None:
             for i, tok in enumerate(fields):
@@ -239,12 +257,16 @@ def write_tracker_csv(path: str | Path, recording: TrackerRecording, units: str 
     path : Path
     """
     scale = 1.0 / metres_per_unit(units)
-    table = np.column_stack([
-        recording.time, recording.frame, recording.station,
-        np.asarray(recording.position) * scale, recording.euler_deg,
-    ])
+    table = np.column_stack(
+        [
+            recording.time,
+            recording.frame,
+            recording.station,
+            np.asarray(recording.position) * scale,
+            recording.euler_deg,
+        ]
+    )
     buf = io.StringIO()
     buf.write("time,frame,station,x,y,z,azimuth,elevation,roll\n")
-    np.savetxt(buf, table, fmt=["%.6f", "%d", "%d"] + ["%.6f"] * 3 + ["%.4f"] * 3,
-               delimiter=",")
+    np.savetxt(buf, table, fmt=["%.6f", "%d", "%d"] + ["%.6f"] * 3 + ["%.4f"] * 3, delimiter=",")
     return atomic_write_text(path, buf.getvalue())

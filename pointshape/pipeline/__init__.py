@@ -6,6 +6,14 @@ from pointshape.pipeline.registry import StepParams, register_step, steps
 from pointshape.pipeline.runner import RunReport, run_pipeline
 
 __all__ = [
-    "Pipeline", "RunContext", "RunReport", "StepParams", "apply_override", "load_pipeline",
-    "parse_pipeline", "register_step", "run_pipeline", "steps",
+    "Pipeline",
+    "RunContext",
+    "RunReport",
+    "StepParams",
+    "apply_override",
+    "load_pipeline",
+    "parse_pipeline",
+    "register_step",
+    "run_pipeline",
+    "steps",
 ]

@@ -10,8 +10,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from pointshape.errors import ConfigError
+from pointshape.io.yamlio import Lines, format_validation_error, load_mapping
 from pointshape.pipeline.registry import StepParams, steps
-from pointshape.pipeline.yamlio import Lines, format_validation_error, load_mapping
 
 
 class PipelineHeader(BaseModel):

@@ -32,10 +32,21 @@ from pointshape.primitives.matching import (
 )
 
 __all__ = [
-    "FEATURE_NAMES", "MIN_POINTS", "SHAPES", "CovarianceMatch", "ShapeClassifier",
-    "default_model_path", "eigen_features", "evaluate_classifier", "features_of_many",
-    "forstner_distance", "ideal_covariance", "match_all", "match_covariance",
-    "segment_features", "synthetic_features",
+    "FEATURE_NAMES",
+    "MIN_POINTS",
+    "SHAPES",
+    "CovarianceMatch",
+    "ShapeClassifier",
+    "default_model_path",
+    "eigen_features",
+    "evaluate_classifier",
+    "features_of_many",
+    "forstner_distance",
+    "ideal_covariance",
+    "match_all",
+    "match_covariance",
+    "segment_features",
+    "synthetic_features",
 ]
 
 # Geometric fitting, merging and whole-shape retrieval (another module's owner).
@@ -43,5 +54,11 @@ from pointshape.primitives.fitting import fit_cylinder, fit_plane, fit_sphere  #
 from pointshape.primitives.model import Primitive  # noqa: E402
 from pointshape.primitives.retrieval import ShapeRetrieval, retrieve_shapes  # noqa: E402
 
-__all__ += ["Primitive", "ShapeRetrieval", "fit_cylinder", "fit_plane", "fit_sphere",
-            "retrieve_shapes"]
+__all__ += [
+    "Primitive",
+    "ShapeRetrieval",
+    "fit_cylinder",
+    "fit_plane",
+    "fit_sphere",
+    "retrieve_shapes",
+]

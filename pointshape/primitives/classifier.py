@@ -198,8 +198,11 @@ class ShapeClassifier:
 
     def _check_params(self) -> None:
         check_kind(self.features)
-        if isinstance(self.bins, bool) or not isinstance(self.bins, int | np.integer) \
-                or not 2 <= self.bins <= 1000:
+        if (
+            isinstance(self.bins, bool)
+            or not isinstance(self.bins, int | np.integer)
+            or not 2 <= self.bins <= 1000
+        ):
             raise InputError(f"bins must be an integer in [2, 1000], got {self.bins!r}")
         if self.bin_spacing not in ("sqrt", "linear"):
             raise InputError(f"bin_spacing must be 'sqrt' or 'linear', got {self.bin_spacing!r}")
@@ -229,8 +232,9 @@ class ShapeClassifier:
 
             if y is not None:
                 raise InputError("y given without clouds")
-            shapes = RandomShapes(self.n_shapes, protocol=self.training_protocol(),
-                                  random_state=self.random_state)
+            shapes = RandomShapes(
+                self.n_shapes, protocol=self.training_protocol(), random_state=self.random_state
+            )
             return self.fit_features(*synthetic_features(shapes, self.features))
         if y is None:
             raise InputError("fit(clouds, y) needs the class of each cloud")
@@ -271,8 +275,9 @@ class ShapeClassifier:
             raise InputError(f"no training shapes of class {', '.join(missing)}")
         names = FEATURE_NAMES[self.features]
         self.blocks_ = BLOCKS[self.features]
-        self.edges_ = [[_edges(names[k], self.bins, self.bin_spacing) for k in blk]
-                       for blk in self.blocks_]
+        self.edges_ = [
+            [_edges(names[k], self.bins, self.bin_spacing) for k in blk] for blk in self.blocks_
+        ]
         self.counts_, self.likelihoods_ = [], []
         for blk, edges in zip(self.blocks_, self.edges_, strict=True):
             idx = tuple(_bin_index(X[:, k], e) for k, e in zip(blk, edges, strict=True))
@@ -353,12 +358,13 @@ class ShapeClassifier:
         X = np.asarray(X, dtype=np.float64)
         X2 = np.atleast_2d(X)
         cols = []
-        for blk, edges, like, counts in zip(self.blocks_, self.edges_, self.likelihoods_,
-                                            self.counts_, strict=True):
+        for blk, edges, like, counts in zip(
+            self.blocks_, self.edges_, self.likelihoods_, self.counts_, strict=True
+        ):
             n_bins = np.prod(counts.shape[1:])
             floor = self.alpha / (counts.reshape(3, -1).sum(1) + self.alpha * n_bins)
             idx = tuple(_bin_index(X2[:, k], e) for k, e in zip(blk, edges, strict=True))
-            vals = like[(slice(None), *idx)].T                     # (n, 3)
+            vals = like[(slice(None), *idx)].T  # (n, 3)
             cols.append((vals > factor * floor).any(axis=1))
         inside = np.column_stack(cols)
         return inside[0] if X.ndim == 1 else inside
@@ -368,8 +374,9 @@ class ShapeClassifier:
         :meth:`block_support`); empty when the vector is inside every histogram."""
         inside = self.block_support(np.asarray(X, dtype=np.float64).reshape(-1))
         names = FEATURE_NAMES[self.features]
-        return [names[k] for blk, ok in zip(self.blocks_, inside, strict=True) if not ok
-                for k in blk]
+        return [
+            names[k] for blk, ok in zip(self.blocks_, inside, strict=True) if not ok for k in blk
+        ]
 
     def predict_proba(self, points) -> np.ndarray:
         """Posterior over :attr:`classes_` of one point set, or of each of a list.
@@ -392,8 +399,7 @@ class ShapeClassifier:
         if _is_list_of_clouds(points):
             X = np.array([eigen_features(p, self.features, covariance=False) for p in points])
             return self.predict_proba_features(X.reshape(len(points), -1))
-        return self.predict_proba_features(eigen_features(points, self.features,
-                                                          covariance=False))
+        return self.predict_proba_features(eigen_features(points, self.features, covariance=False))
 
     def predict(self, points):
         """Most probable class name of one point set (str), or of each of a list (list)."""
@@ -465,38 +471,51 @@ class ShapeClassifier:
                 )
             proto = json.loads(str(data["protocol"]))
             if not isinstance(proto, dict) or not all(
-                    isinstance(v, list) and len(v) == 2 for v in proto.values()):
+                isinstance(v, list) and len(v) == 2 for v in proto.values()
+            ):
                 raise DataFormatError(f"malformed protocol {proto!r}", path=path)
             clf = cls(
-                str(data["features"]), bins=int(data["bins"]),
-                bin_spacing=str(data["bin_spacing"]), smoothing=float(data["smoothing"]),
-                alpha=float(data["alpha"]), n_shapes=int(data["n_shapes"]), protocol=proto,
+                str(data["features"]),
+                bins=int(data["bins"]),
+                bin_spacing=str(data["bin_spacing"]),
+                smoothing=float(data["smoothing"]),
+                alpha=float(data["alpha"]),
+                n_shapes=int(data["n_shapes"]),
+                protocol=proto,
                 random_state=int(data["random_state"]),
             )
             clf._check_params()
             if tuple(str(c) for c in data["classes"]) != SHAPE_CLASSES:
-                raise DataFormatError(f"classes {data['classes'].tolist()}, expected "
-                                      f"{list(SHAPE_CLASSES)}", path=path)
+                raise DataFormatError(
+                    f"classes {data['classes'].tolist()}, expected {list(SHAPE_CLASSES)}", path=path
+                )
             n_blocks = int(data["n_blocks"])
-            clf.blocks_ = tuple(tuple(int(i) for i in data[f"block{b}_features"])
-                                for b in range(n_blocks))
+            clf.blocks_ = tuple(
+                tuple(int(i) for i in data[f"block{b}_features"]) for b in range(n_blocks)
+            )
             if clf.blocks_ != BLOCKS[clf.features]:
-                raise DataFormatError(f"histogram blocks {clf.blocks_} do not match features "
-                                      f"{clf.features!r}", path=path)
-            clf.edges_ = [[data[f"block{b}_edges{a}"] for a in range(len(blk))]
-                          for b, blk in enumerate(clf.blocks_)]
+                raise DataFormatError(
+                    f"histogram blocks {clf.blocks_} do not match features {clf.features!r}",
+                    path=path,
+                )
+            clf.edges_ = [
+                [data[f"block{b}_edges{a}"] for a in range(len(blk))]
+                for b, blk in enumerate(clf.blocks_)
+            ]
             clf.counts_ = [data[f"block{b}_counts"] for b in range(n_blocks)]
             clf.likelihoods_ = [data[f"block{b}_likelihood"] for b in range(n_blocks)]
             for b, edges in enumerate(clf.edges_):
                 want = (3, *(len(e) - 1 for e in edges))
                 if clf.likelihoods_[b].shape != want or clf.counts_[b].shape != want:
-                    raise DataFormatError(f"histogram {b} has shape "
-                                          f"{clf.likelihoods_[b].shape}, expected {want}",
-                                          path=path)
+                    raise DataFormatError(
+                        f"histogram {b} has shape {clf.likelihoods_[b].shape}, expected {want}",
+                        path=path,
+                    )
             clf.n_shapes_ = int(data["n_shapes"])
         except KeyError as exc:
-            raise DataFormatError(f"classifier model lacks key {exc.args[0]!r}",
-                                  path=path) from None
+            raise DataFormatError(
+                f"classifier model lacks key {exc.args[0]!r}", path=path
+            ) from None
         except (InputError, TypeError, ValueError) as exc:
             raise DataFormatError(f"malformed classifier model: {exc}", path=path) from None
         return clf
@@ -517,7 +536,8 @@ def _load_default_cached(features: str) -> ShapeClassifier:
     if not path.is_file():
         raise DataFormatError(
             f"the shipped {features!r} model is missing; rebuild it with "
-            f"`pointshape train-classifier --features {features} --out {path}`", path=path
+            f"`pointshape train-classifier --features {features} --out {path}`",
+            path=path,
         )
     return ShapeClassifier.load(path)
 
@@ -527,8 +547,14 @@ def _is_list_of_clouds(points) -> bool:
         return False
     if isinstance(points, list | tuple) and points:
         first = points[0]
-        return isinstance(first, np.ndarray) and first.ndim == 2 or (
-            isinstance(first, list | tuple) and bool(first) and isinstance(first[0], list | tuple)
+        return (
+            isinstance(first, np.ndarray)
+            and first.ndim == 2
+            or (
+                isinstance(first, list | tuple)
+                and bool(first)
+                and isinstance(first[0], list | tuple)
+            )
         )
     return False
 
@@ -576,11 +602,15 @@ def _buckets(mask, aspect, truth, pred, edges) -> list[dict]:
         n = int(m.sum())
         if n == 0:
             continue
-        rows.append({
-            "low": float(lo), "high": None if np.isinf(hi) else float(hi), "n": n,
-            "accuracy": float((pred[m] == truth[m]).mean()),
-            "predicted": {SHAPE_CLASSES[c]: int((pred[m] == c).sum()) for c in range(3)},
-        })
+        rows.append(
+            {
+                "low": float(lo),
+                "high": None if np.isinf(hi) else float(hi),
+                "n": n,
+                "accuracy": float((pred[m] == truth[m]).mean()),
+                "predicted": {SHAPE_CLASSES[c]: int((pred[m] == c).sum()) for c in range(3)},
+            }
+        )
     return rows
 
 
@@ -643,8 +673,11 @@ def evaluate_classifier(
         "accuracy": float((pred == truth).mean()),
         "classes": list(SHAPE_CLASSES),
         "confusion": confusion.tolist(),
-        "per_class": {SHAPE_CLASSES[c]: float(confusion[c, c] / confusion[c].sum())
-                      for c in range(3) if confusion[c].sum()},
+        "per_class": {
+            SHAPE_CLASSES[c]: float(confusion[c, c] / confusion[c].sum())
+            for c in range(3)
+            if confusion[c].sum()
+        },
         "cylinder_buckets": _buckets(truth == 1, aspect, truth, pred, CYLINDER_BUCKETS),
         "plane_buckets": _buckets(truth == 2, aspect, truth, pred, PLANE_BUCKETS),
         "sphere_buckets": _buckets(truth == 0, counts, truth, pred, SPHERE_BUCKETS),

@@ -67,8 +67,9 @@ def _canonical(v: np.ndarray) -> np.ndarray:
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (``np.cross`` has ~10 us of overhead per call)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -129,8 +130,7 @@ def _irls_weights(r: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
     return 1.0 / (1.0 + z)  # cauchy
 
 
-def _covariance(jac: np.ndarray, r: np.ndarray, w: np.ndarray, skip: bool = False
-                ) -> np.ndarray:
+def _covariance(jac: np.ndarray, r: np.ndarray, w: np.ndarray, skip: bool = False) -> np.ndarray:
     """``sigma^2 (J^T W J)^-1`` with the weighted residual variance; inf where undetermined
     (NaN when ``skip``: trial fits need no standard errors)."""
     n, p = jac.shape
@@ -221,12 +221,23 @@ def _solve(
     if loss == "linear" and len(theta0) <= len(residual_jac(theta0)[0]):
         # MINPACK Levenberg-Marquardt: far less overhead per call than "trf" on these
         # small problems (the merge step fits thousands of them).
-        res = least_squares(lambda t: get(t)[0], theta0, jac=lambda t: get(t)[1], method="lm",
-                            x_scale="jac", max_nfev=max_nfev)
+        res = least_squares(
+            lambda t: get(t)[0],
+            theta0,
+            jac=lambda t: get(t)[1],
+            method="lm",
+            x_scale="jac",
+            max_nfev=max_nfev,
+        )
     else:
         res = least_squares(
-            lambda t: get(t)[0], theta0, jac=lambda t: get(t)[1], loss=loss,
-            f_scale=1.0 if f_scale is None else f_scale, method="trf", x_scale="jac",
+            lambda t: get(t)[0],
+            theta0,
+            jac=lambda t: get(t)[1],
+            loss=loss,
+            f_scale=1.0 if f_scale is None else f_scale,
+            method="trf",
+            x_scale="jac",
             max_nfev=max_nfev,
         )
     return res.x, (1.0 if f_scale is None else f_scale)
@@ -307,18 +318,24 @@ def fit_sphere(
         c0, r0 = _sphere_algebraic(x)
     if gate is not None and _robust(np.linalg.norm(x - c0, axis=1) - r0) > gate:
         return None
-    theta, f = _solve(lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale,
-                      solver=solver)
+    theta, f = _solve(
+        lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale, solver=solver
+    )
     r, jac = _sphere_residual_jac(x, theta)
     if theta[3] < 0:  # the residual is symmetric in the radius' sign
         theta[3] = -theta[3]
         r, jac = _sphere_residual_jac(x, theta)
     cov = _covariance(jac, r, _irls_weights(r, loss, f), skip=solver == "fast")
     return Primitive(
-        type="sphere", center=theta[:3].copy(), radius=float(theta[3]),
-        rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
-        std_errors={"radius": float(np.sqrt(cov[3, 3])),
-                    "center": float(np.sqrt(np.trace(cov[:3, :3])))},
+        type="sphere",
+        center=theta[:3].copy(),
+        radius=float(theta[3]),
+        rms=float(np.sqrt(np.mean(r * r))),
+        n_points=len(x),
+        std_errors={
+            "radius": float(np.sqrt(cov[3, 3])),
+            "center": float(np.sqrt(np.trace(cov[:3, :3]))),
+        },
     )
 
 
@@ -381,8 +398,15 @@ def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def _axis_coordinates(
-    x: np.ndarray, a: float, b: float, u: float, v: float,
-    p0: np.ndarray, d0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+    x: np.ndarray,
+    a: float,
+    b: float,
+    u: float,
+    v: float,
+    p0: np.ndarray,
+    d0: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Points ``x`` against the axis ``d = (d0 + a e1 + b e2) / |.|`` through
     ``p = p0 + u e1 + v e2``, the parametrisation of the cylinder and cone fits.
@@ -506,8 +530,9 @@ def fit_cylinder(
         def fun(t, p0=p0, d0=d0, e1=e1, e2=e2):
             return _cylinder_residual_jac(x, t, p0, d0, e1, e2)
 
-        theta, f = _solve(fun, np.array([0.0, 0.0, 0.0, 0.0, radii[k]]), loss, f_scale,
-                          solver=solver)
+        theta, f = _solve(
+            fun, np.array([0.0, 0.0, 0.0, 0.0, radii[k]]), loss, f_scale, solver=solver
+        )
         r = fun(theta)[0]
         cost = float(np.sum(r * r))
         if best is None or cost < best[0]:
@@ -529,8 +554,14 @@ def fit_cylinder(
     tmin, tmax = float(t.min()), float(t.max())
     center = p + d * 0.5 * (tmin + tmax)
     return Primitive(
-        type="cylinder", center=center, axis=d, radius=radius, height=tmax - tmin,
-        frame=_frame(f1, d), rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
+        type="cylinder",
+        center=center,
+        axis=d,
+        radius=radius,
+        height=tmax - tmin,
+        frame=_frame(f1, d),
+        rms=float(np.sqrt(np.mean(r * r))),
+        n_points=len(x),
         std_errors={
             "radius": float(np.sqrt(cov[4, 4])),
             "center": float(np.sqrt(cov[2, 2] + cov[3, 3])),
@@ -541,8 +572,13 @@ def fit_cylinder(
 
 # --------------------------------------------------------------------------- plane
 def _plane_residual_jac(
-    x: np.ndarray, theta: np.ndarray, c0: np.ndarray, n0: np.ndarray, e1: np.ndarray,
-    e2: np.ndarray, two_sided: bool,
+    x: np.ndarray,
+    theta: np.ndarray,
+    c0: np.ndarray,
+    n0: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    two_sided: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One face: ``n.(x - c0) - s``; two faces: ``|n.(x - c0) - s| - h``; with Jacobians.
 
@@ -621,14 +657,16 @@ def fit_plane(
     if two_sided not in (True, False, "auto"):
         raise InputError(f"two_sided must be true, false or 'auto', got {two_sided!r}")
     if two_sided == "auto":
-        one = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=False, solver=solver,
-                        min_area=min_area)
+        one = fit_plane(
+            points, loss=loss, f_scale=f_scale, two_sided=False, solver=solver, min_area=min_area
+        )
         x = np.asarray(points, dtype=np.float64)
         # Two faces only where each side of the one-face fit is flat (far flatter than the
         # whole) and both sides cover the same region (checked first: cheaper than a slab).
         if one.n_points >= 8 and _sides_flat(x, one) and _faces_overlap(x, one):
-            two = fit_plane(points, loss=loss, f_scale=f_scale, two_sided=True, solver=solver,
-                            min_area=min_area)
+            two = fit_plane(
+                points, loss=loss, f_scale=f_scale, two_sided=True, solver=solver, min_area=min_area
+            )
             if two.rms < 0.3 * one.rms and _faces_overlap(x, two):
                 one = two
         if gate is not None and _robust(one.residuals(x, bounded=False)) > gate:
@@ -683,8 +721,11 @@ def fit_plane(
         c, sn = np.cos(angle), np.sin(angle)
         f1, f2 = c * f1 + sn * f2, -sn * f1 + c * f2
         u, v = y @ f1, y @ f2
-    (u0, u1), (v0, v1) = (_trimmed_range(u), _trimmed_range(v)) if min_area else (
-        (u.min(), u.max()), (v.min(), v.max()))
+    (u0, u1), (v0, v1) = (
+        (_trimmed_range(u), _trimmed_range(v))
+        if min_area
+        else ((u.min(), u.max()), (v.min(), v.max()))
+    )
     w_rng, d_rng = float(u1 - u0), float(v1 - v0)
     if d_rng > w_rng:  # first in-plane axis along the larger extent (frame stays right-handed)
         f1, f2, w_rng, d_rng = f2, -f1, d_rng, w_rng
@@ -697,8 +738,14 @@ def fit_plane(
     if gate is not None and _robust(r) > gate:
         return None
     return Primitive(
-        type="plane", center=center, normal=nc, extent=(w_rng, d_rng), thickness=2.0 * half,
-        frame=frame, rms=float(np.sqrt(np.mean(r * r))), n_points=len(x),
+        type="plane",
+        center=center,
+        normal=nc,
+        extent=(w_rng, d_rng),
+        thickness=2.0 * half,
+        frame=frame,
+        rms=float(np.sqrt(np.mean(r * r))),
+        n_points=len(x),
         std_errors={
             "normal_deg": float(np.degrees(np.sqrt(cov[0, 0] + cov[1, 1]))),
             "offset": float(np.sqrt(cov[2, 2])),
@@ -755,8 +802,9 @@ def _sides_flat(x: np.ndarray, plane: Primitive, ratio: float = 0.3) -> bool:
     return True
 
 
-def _faces_overlap(x: np.ndarray, slab: Primitive, min_iou: float = 0.25,
-                   n_cells: int = 10) -> bool:
+def _faces_overlap(
+    x: np.ndarray, slab: Primitive, min_iou: float = 0.25, n_cells: int = 10
+) -> bool:
     """Whether the two faces of a slab fit (or the two sides of a plane) cover the same
     in-plane region.
 
@@ -778,7 +826,9 @@ def _faces_overlap(x: np.ndarray, slab: Primitive, min_iou: float = 0.25,
 
 
 _FITTERS: dict[str, Callable[..., Primitive]] = {
-    "sphere": fit_sphere, "cylinder": fit_cylinder, "plane": fit_plane,
+    "sphere": fit_sphere,
+    "cylinder": fit_cylinder,
+    "plane": fit_plane,
 }
 
 

@@ -190,9 +190,14 @@ class CovarianceMatch:
 
     def to_json(self) -> dict:
         """Plain-JSON form (lists and floats)."""
-        return {"shape": self.shape, "rotation": self.rotation.tolist(),
-                "euler_zyx": self.euler_zyx.tolist(), "scale": self.scale.tolist(),
-                "distance": float(self.distance), "noise_floor": float(self.noise_floor)}
+        return {
+            "shape": self.shape,
+            "rotation": self.rotation.tolist(),
+            "euler_zyx": self.euler_zyx.tolist(),
+            "scale": self.scale.tolist(),
+            "distance": float(self.distance),
+            "noise_floor": float(self.noise_floor),
+        }
 
 
 def _rot_zyx(angles: np.ndarray) -> np.ndarray:
@@ -201,11 +206,13 @@ def _rot_zyx(angles: np.ndarray) -> np.ndarray:
     scipy's ``Rotation`` costs ~80 us a call."""
     ca, cb, cc = np.cos(angles)
     sa, sb, sc = np.sin(angles)
-    return np.array([
-        [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
-        [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
-        [-sb, cb * sc, cb * cc],
-    ])
+    return np.array(
+        [
+            [ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc],
+            [sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc],
+            [-sb, cb * sc, cb * cc],
+        ]
+    )
 
 
 def _log_residual(cov: np.ndarray, R: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -328,19 +335,26 @@ def match_covariance(
             raise InputError(f"init scale must be 3 finite values (first two > 0), got {init[1]!r}")
         if shape == "sphere":
             R0 = np.eye(3)
-        s0 = {"sphere": np.log(sc[:1]), "cylinder": np.log(np.abs(sc[[0, 2]]) + tiny),
-              "plane": np.log(sc[:2])}[shape]
+        s0 = {
+            "sphere": np.log(sc[:1]),
+            "cylinder": np.log(np.abs(sc[[0, 2]]) + tiny),
+            "plane": np.log(sc[:2]),
+        }[shape]
     else:
         raise InputError(f"init must be 'eigen' or a (rotation, scale) pair, got {init!r}")
 
     if shape == "sphere":
+
         def fun(x):
             return _log_residual(reg, R0, _model_diag(shape, x, floor))
+
         x0 = s0
     else:
+
         def fun(x):
             R = R0 @ _rot_zyx(x[:3])
             return _log_residual(reg, R, _model_diag(shape, x[3:], floor))
+
         x0 = np.concatenate([np.zeros(3), s0])
     sol = least_squares(fun, x0, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12)
     x = sol.x

@@ -207,7 +207,8 @@ class PrimitiveMerger:
             raise InputError(f"shapes must be a non-empty subset of {SHAPES}, got {self.shapes!r}")
         if self.noise is not None and not (np.isfinite(self.noise) and self.noise > 0):
             raise InputError(
-                f"noise must be a positive number of metres or None, got {self.noise!r}")
+                f"noise must be a positive number of metres or None, got {self.noise!r}"
+            )
         for name in ("noise_floor", "tol", "point_tol"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -216,8 +217,14 @@ class PrimitiveMerger:
             v = getattr(self, name)
             if not (0 <= v < 1):
                 raise InputError(f"{name} must be in [0, 1), got {v!r}")
-        for name, lo in (("min_points", 6), ("n_neighbors", 1), ("min_shared", 1),
-                         ("max_fit_points", 20), ("n_directions", 1), ("n_refine", 1)):
+        for name, lo in (
+            ("min_points", 6),
+            ("n_neighbors", 1),
+            ("min_shared", 1),
+            ("max_fit_points", 20),
+            ("n_directions", 1),
+            ("n_refine", 1),
+        ):
             v = getattr(self, name)
             if int(v) != v or v < lo:
                 raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
@@ -228,35 +235,50 @@ class PrimitiveMerger:
             return index
         return np.sort(self._rng.choice(index, self.max_fit_points, replace=False))
 
-    def _fit(self, X: np.ndarray, index: np.ndarray, axis_hints: list[np.ndarray],
-             shapes: tuple[str, ...] | None = None, gate: float | None = None,
-             lazy: bool = False) -> dict[str, _Fit]:
+    def _fit(
+        self,
+        X: np.ndarray,
+        index: np.ndarray,
+        axis_hints: list[np.ndarray],
+        shapes: tuple[str, ...] | None = None,
+        gate: float | None = None,
+        lazy: bool = False,
+    ) -> dict[str, _Fit]:
         """Trial fits of ``shapes`` to ``X[index]`` (subsampled); a shape whose fit has a
         robust scale above ``gate`` metres is left out; ``lazy`` skips the cylinder when a
         plane or a sphere already fits at the noise level."""
         sub = X[self._subsample(index)]
         n = len(sub)
-        floor2 = self.noise_floor_ ** 2
+        floor2 = self.noise_floor_**2
         fits: dict[str, _Fit] = {}
         order = [sh for sh in ("plane", "sphere", "cylinder") if sh in (shapes or self.shapes)]
         # The fitters' early gates are looser: concentration steps may still rescue a fit
         # that a strip of another surface spoils; the real gate is applied after them.
         early = None if gate is None else 2.0 * gate
         for shape in order:
-            if shape == "cylinder" and lazy and any(
-                    f.scale <= 1.5 * self.noise_ for f in fits.values()):
+            if (
+                shape == "cylinder"
+                and lazy
+                and any(f.scale <= 1.5 * self.noise_ for f in fits.values())
+            ):
                 continue  # a plane or sphere fits at the noise: a cylinder cannot do better
             try:
                 if shape == "sphere":
                     prim = fit_sphere(sub, solver="fast", gate=early)
                 elif shape == "cylinder":
                     # a part's axis is a hint, scored with the searched directions
-                    prim = fit_cylinder(sub, axis0=axis_hints[0] if axis_hints else None,
-                                        n_starts=1, solver="fast", gate=early,
-                                        n_directions=self.n_directions)
+                    prim = fit_cylinder(
+                        sub,
+                        axis0=axis_hints[0] if axis_hints else None,
+                        n_starts=1,
+                        solver="fast",
+                        gate=early,
+                        n_directions=self.n_directions,
+                    )
                 else:
-                    prim = fit_plane(sub, two_sided="auto", solver="fast", gate=early,
-                                     min_area=False)
+                    prim = fit_plane(
+                        sub, two_sided="auto", solver="fast", gate=early, min_area=False
+                    )
             except InputError:
                 continue
             if prim is None:
@@ -269,8 +291,14 @@ class PrimitiveMerger:
             fits[shape] = _Fit(prim, scale, float(bic))
         return fits
 
-    def _concentrate(self, sub: np.ndarray, prim: Primitive, gate: float | None,
-                     n_steps: int = 4, share: float = 0.55):
+    def _concentrate(
+        self,
+        sub: np.ndarray,
+        prim: Primitive,
+        gate: float | None,
+        n_steps: int = 4,
+        share: float = 0.55,
+    ):
         """Make a least-squares trial fit robust to a strip of another surface inside it.
 
         When the fit is worse than the noise level and its residuals are heavy-tailed,
@@ -310,8 +338,12 @@ class PrimitiveMerger:
         to its surface. (Not a one-faced plane: the other face of a board is no part of it
         but merges with it into a slab.)"""
         best = g.best
-        return ((len(g.components) >= 3 or len(g.index) >= 300) and best is not None
-                and best.prim.type != "plane" and best.scale <= tau)
+        return (
+            (len(g.components) >= 3 or len(g.index) >= 300)
+            and best is not None
+            and best.prim.type != "plane"
+            and best.scale <= tau
+        )
 
     @staticmethod
     def _axis_hints(*groups: _Group) -> list[np.ndarray]:
@@ -341,7 +373,8 @@ class PrimitiveMerger:
         labels = np.asarray(component_labels)
         if labels.shape != (len(X),):
             raise InputError(
-                f"Expected component_labels of shape ({len(X)},), got shape {labels.shape}")
+                f"Expected component_labels of shape ({len(X)},), got shape {labels.shape}"
+            )
         labels = labels.astype(np.int64)
         self._rng = np.random.default_rng(self.random_state)
         self.noise_floor_ = float(self.noise_floor)
@@ -356,14 +389,21 @@ class PrimitiveMerger:
             if len(idx) >= 6:
                 # Cylinders are left to the unions and the final groups: on one patch a
                 # sphere or a plane fits about as well, for far less work.
-                g.fits = self._fit(X, idx, [], shapes=tuple(
-                    sh for sh in shapes if sh != "cylinder") or ("cylinder",))
+                g.fits = self._fit(
+                    X,
+                    idx,
+                    [],
+                    shapes=tuple(sh for sh in shapes if sh != "cylinder") or ("cylinder",),
+                )
             groups[c] = g
 
         # 1. noise level: per component the best of a local quadric, a sphere and a plane;
         #    components those fit badly (rings around a cylinder) also get a cylinder.
-        best = {c: min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
-                for c, g in groups.items() if len(g.index) >= 10}
+        best = {
+            c: min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
+            for c, g in groups.items()
+            if len(g.index) >= 10
+        }
         if best and "cylinder" in shapes:
             low = float(np.percentile(list(best.values()), 25))
             for c in [c for c, b in best.items() if b > 1.5 * low]:
@@ -393,8 +433,10 @@ class PrimitiveMerger:
             for key in adjacency:
                 if key in rejected:
                     na, nb = rejected[key]
-                    if (len(groups[key[0]].index) < 1.5 * na
-                            and len(groups[key[1]].index) < 1.5 * nb):
+                    if (
+                        len(groups[key[0]].index) < 1.5 * na
+                        and len(groups[key[1]].index) < 1.5 * nb
+                    ):
                         continue
                     del rejected[key]
                 if key not in proxy:
@@ -403,8 +445,11 @@ class PrimitiveMerger:
             merged_pair = None
             for px, (a, b) in sorted(order):
                 big, small = sorted((groups[a], groups[b]), key=lambda g: -len(g.index))
-                if (px > 5.0 * tau and self._confident(big, tau)
-                        and _one_way_scale(X, big, small) > 5.0 * tau):
+                if (
+                    px > 5.0 * tau
+                    and self._confident(big, tau)
+                    and _one_way_scale(X, big, small) > 5.0 * tau
+                ):
                     # a well-determined primitive whose model does not explain the other
                     # part at all (a bottle's body and a patch of its shoulder): no fit
                     rejected[(a, b)] = (len(groups[a].index), len(groups[b].index))
@@ -420,8 +465,13 @@ class PrimitiveMerger:
                 break
             a, b, (scale_u, shape, fits) = merged_pair
             ga, gb = groups[a], groups[b]
-            self.merges_.append({"components": [sorted(ga.components), sorted(gb.components)],
-                                 "shape": shape, "scale": scale_u})
+            self.merges_.append(
+                {
+                    "components": [sorted(ga.components), sorted(gb.components)],
+                    "shape": shape,
+                    "scale": scale_u,
+                }
+            )
             groups[a] = _Group(np.r_[ga.index, gb.index], ga.components + gb.components, fits)
             del groups[b]
             new_adj = set()
@@ -430,8 +480,11 @@ class PrimitiveMerger:
                 if p2 != q2:
                     new_adj.add((min(p2, q2), max(p2, q2)))
             adjacency = new_adj
-            rejected = {(a if p == b else p, a if q == b else q): v
-                        for (p, q), v in rejected.items() if p != q and (p, q) != (a, b)}
+            rejected = {
+                (a if p == b else p, a if q == b else q): v
+                for (p, q), v in rejected.items()
+                if p != q and (p, q) != (a, b)
+            }
             rejected = {(min(k), max(k)): v for k, v in rejected.items() if k[0] != k[1]}
             proxy = {k: v for k, v in proxy.items() if a not in k and b not in k}
         self.groups_ = sorted(sorted(g.components) for g in groups.values())
@@ -447,14 +500,16 @@ class PrimitiveMerger:
             else:
                 missing = tuple(sh for sh in shapes if sh not in g.fits)
                 if missing:
-                    g.fits.update(self._fit(X, g.index, self._axis_hints(g), shapes=missing,
-                                            gate=4.0 * tau))
+                    g.fits.update(
+                        self._fit(X, g.index, self._axis_hints(g), shapes=missing, gate=4.0 * tau)
+                    )
                 # The best shape by BIC that fits at the noise level and covers enough of
                 # its surface (a wavy depth scan of a wall may prefer a huge cylinder).
                 for f in sorted(g.fits.values(), key=lambda f: f.bic):
                     if f.scale > tau:
-                        reasons.append(f"{f.prim.type} scale {f.scale * 1e3:.2f} mm > "
-                                       f"{tau * 1e3:.2f} mm")
+                        reasons.append(
+                            f"{f.prim.type} scale {f.scale * 1e3:.2f} mm > {tau * 1e3:.2f} mm"
+                        )
                         continue
                     problem = self._coverage_problem(X[g.index], f.prim)
                     if problem:
@@ -468,8 +523,12 @@ class PrimitiveMerger:
                         reasons.append(problem)
                         chosen = None
             if chosen is None:
-                self.rejected_.append({"components": sorted(g.components),
-                                       "reason": "; ".join(reasons) or "no shape could be fitted"})
+                self.rejected_.append(
+                    {
+                        "components": sorted(g.components),
+                        "reason": "; ".join(reasons) or "no shape could be fitted",
+                    }
+                )
                 continue
             prims.append(replace(chosen.prim, components=sorted(g.components)))
         prims.sort(key=lambda p: -p.n_points)
@@ -494,8 +553,12 @@ class PrimitiveMerger:
                     except InputError:
                         q = None
                 if q is None:
-                    self.rejected_.append({"components": p.components,
-                                           "reason": f"kept {len(idx)} points after refits"})
+                    self.rejected_.append(
+                        {
+                            "components": p.components,
+                            "reason": f"kept {len(idx)} points after refits",
+                        }
+                    )
                     continue
                 refit.append(replace(q, components=p.components))
             prims = refit
@@ -514,11 +577,16 @@ class PrimitiveMerger:
                 # midpoint (DESIGN.md), as fit_cylinder does for the points it was fitted to
                 t = (X[idx] - p.center) @ p.axis
                 tmin, tmax = float(t.min()), float(t.max())
-                p = replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax),
-                            height=tmax - tmin)
+                p = replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax), height=tmax - tmin)
             r = p.residuals(X[idx])
-            final.append(replace(p, components=sorted(own or p.components), n_points=len(idx),
-                                 rms=float(np.sqrt(np.mean(r * r))) if len(idx) else p.rms))
+            final.append(
+                replace(
+                    p,
+                    components=sorted(own or p.components),
+                    n_points=len(idx),
+                    rms=float(np.sqrt(np.mean(r * r))) if len(idx) else p.rms,
+                )
+            )
         order = sorted(range(len(final)), key=lambda i: -final[i].n_points)  # largest first
         remap = np.full(len(final) + 1, -1, dtype=np.int64)
         remap[order] = np.arange(len(final))
@@ -526,8 +594,14 @@ class PrimitiveMerger:
         self.labels_ = remap[point_labels.astype(np.int64)]  # -1 stays -1 (last entry)
         return self
 
-    def _drop_absorbed(self, X: np.ndarray, prims: list[Primitive], point_labels: np.ndarray,
-                       thr: float, share: float = 0.6) -> list[Primitive]:
+    def _drop_absorbed(
+        self,
+        X: np.ndarray,
+        prims: list[Primitive],
+        point_labels: np.ndarray,
+        thr: float,
+        share: float = 0.6,
+    ) -> list[Primitive]:
         """Drop primitives (smallest first) that a larger one explains too.
 
         A larger primitive near most of a small one's points (within ``3 thr``) is refitted
@@ -551,13 +625,20 @@ class PrimitiveMerger:
                     q = _refit(X[np.r_[idx_j, idx_i]], prims[j], None)
                 except InputError:
                     continue
-                if (np.mean(np.abs(q.residuals(X[idx_i])) <= thr) >= share
-                        and np.mean(np.abs(q.residuals(X[idx_j])) <= thr) >= 0.9):
-                    prims[j] = replace(q, components=sorted(prims[j].components
-                                                            + prims[i].components))
+                if (
+                    np.mean(np.abs(q.residuals(X[idx_i])) <= thr) >= share
+                    and np.mean(np.abs(q.residuals(X[idx_j])) <= thr) >= 0.9
+                ):
+                    prims[j] = replace(
+                        q, components=sorted(prims[j].components + prims[i].components)
+                    )
                     alive.remove(i)
-                    self.rejected_.append({"components": prims[i].components,
-                                           "reason": "explained by a larger primitive"})
+                    self.rejected_.append(
+                        {
+                            "components": prims[i].components,
+                            "reason": "explained by a larger primitive",
+                        }
+                    )
                     break
         return [prims[i] for i in alive]
 
@@ -576,13 +657,15 @@ class PrimitiveMerger:
         if abs(half_angle) < self.reject_cones_deg:
             return None
         scale = robust_scale(chosen.prim.residuals(sub))
-        floor2 = self.noise_floor_ ** 2
+        floor2 = self.noise_floor_**2
         p = _N_PARAMS[chosen.prim.type] + (1 if chosen.prim.thickness else 0)
         bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
         bic_cone = n * np.log(max(scale_cone * scale_cone, floor2)) + 6 * np.log(n)
         if bic_cone < bic - 10.0:
-            return (f"a cone (half-angle {abs(half_angle):.0f} deg) fits better than a "
-                    f"{chosen.prim.type} ({scale_cone * 1e3:.2f} vs {scale * 1e3:.2f} mm)")
+            return (
+                f"a cone (half-angle {abs(half_angle):.0f} deg) fits better than a "
+                f"{chosen.prim.type} ({scale_cone * 1e3:.2f} vs {scale * 1e3:.2f} mm)"
+            )
         return None
 
     def _coverage_problem(self, x: np.ndarray, p: Primitive) -> str | None:
@@ -609,8 +692,9 @@ class PrimitiveMerger:
         if not len(pairs):
             return set()
         uniq, counts = np.unique(pairs, axis=0, return_counts=True)
-        return {(int(a), int(b)) for (a, b), c in zip(uniq, counts, strict=True)
-                if c >= self.min_shared}
+        return {
+            (int(a), int(b)) for (a, b), c in zip(uniq, counts, strict=True) if c >= self.min_shared
+        }
 
     def _evaluate(self, X: np.ndarray, ga: _Group, gb: _Group, tau: float):
         """Best acceptable shape for the union of two groups, or None."""
@@ -632,17 +716,21 @@ class PrimitiveMerger:
         return ok[shape][0], shape, fits
 
     @staticmethod
-    def _assign(X: np.ndarray, inlier: np.ndarray, prims: list[Primitive], thr: float
-                ) -> np.ndarray:
+    def _assign(
+        X: np.ndarray, inlier: np.ndarray, prims: list[Primitive], thr: float
+    ) -> np.ndarray:
         """Nearest primitive of each inlier point within ``thr``.
 
         Distances are to the bounded surfaces, extended (:func:`_extended`) so that a
         primitive can grow along its surface; :func:`_trim_extent` then cuts off what is
         not contiguous.
         """
-        dist = np.column_stack([np.minimum(np.abs(p.residuals(X)),
-                                           np.abs(_extended(p, 3.0 * thr).residuals(X)))
-                                for p in prims])
+        dist = np.column_stack(
+            [
+                np.minimum(np.abs(p.residuals(X)), np.abs(_extended(p, 3.0 * thr).residuals(X)))
+                for p in prims
+            ]
+        )
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)
@@ -675,8 +763,11 @@ def _fit_cone(x: np.ndarray, cyl: Primitive) -> tuple[float, float]:
     d0 = cyl.axis
     e1, e2 = _basis(d0)
     p0 = cyl.center
-    theta = _levenberg_marquardt(lambda t: _cone_residual_jac(x, t, p0, d0, e1, e2),
-                                 np.array([0.0, 0.0, 0.0, 0.0, cyl.radius, 0.0]), max_iter=20)
+    theta = _levenberg_marquardt(
+        lambda t: _cone_residual_jac(x, t, p0, d0, e1, e2),
+        np.array([0.0, 0.0, 0.0, 0.0, cyl.radius, 0.0]),
+        max_iter=20,
+    )
     r = _cone_residual_jac(x, theta, p0, d0, e1, e2)[0]
     return robust_scale(r), float(np.degrees(np.arctan(theta[5])))
 
@@ -707,8 +798,7 @@ def _transfer_scale(X: np.ndarray, ga: _Group, gb: _Group, n_max: int = 150) -> 
 def _one_way_scale(X: np.ndarray, src: _Group, dst: _Group, n_max: int = 150) -> float:
     """Smallest robust scale of ``dst``'s points under ``src``'s models."""
     idx = dst.index if len(dst.index) <= n_max else dst.index[:: len(dst.index) // n_max + 1]
-    return min((robust_scale(f.prim.residuals(X[idx])) for f in src.fits.values()),
-               default=np.inf)
+    return min((robust_scale(f.prim.residuals(X[idx])) for f in src.fits.values()), default=np.inf)
 
 
 def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
@@ -720,7 +810,7 @@ def _largest_run(t: np.ndarray, max_gap: float) -> np.ndarray:
     ends = np.r_[breaks + 1, len(ts)]
     k = int(np.argmax(ends - starts))
     mask = np.zeros(len(t), dtype=bool)
-    mask[order[starts[k]:ends[k]]] = True
+    mask[order[starts[k] : ends[k]]] = True
     return mask
 
 
@@ -734,8 +824,7 @@ def _extended(p: Primitive, min_margin: float, fraction: float = 0.5) -> Primiti
     return p
 
 
-def _trim_extent(x: np.ndarray, p: Primitive, thr: float, gap_factor: float = 20.0
-                 ) -> np.ndarray:
+def _trim_extent(x: np.ndarray, p: Primitive, thr: float, gap_factor: float = 20.0) -> np.ndarray:
     """Mask of points in the main run of a cylinder's axial / a plane's in-plane positions.
 
     A gap larger than ``max(gap_factor * median gap, 3 * thr)`` ends the run: stray points
@@ -755,8 +844,9 @@ def _trim_extent(x: np.ndarray, p: Primitive, thr: float, gap_factor: float = 20
     return keep
 
 
-def sphere_coverage(points: np.typing.ArrayLike, sphere: Primitive, n_z: int = 6,
-                    n_phi: int = 12) -> float:
+def sphere_coverage(
+    points: np.typing.ArrayLike, sphere: Primitive, n_z: int = 6, n_phi: int = 12
+) -> float:
     """Fraction of a sphere's surface reached by the points.
 
     The directions from the centre are binned into ``n_z * n_phi`` equal-area cells
@@ -768,18 +858,21 @@ def sphere_coverage(points: np.typing.ArrayLike, sphere: Primitive, n_z: int = 6
     if not len(y):
         return 0.0
     iz = np.minimum(((y[:, 2] + 1.0) / 2.0 * n_z).astype(int), n_z - 1)
-    ip = np.minimum(((np.arctan2(y[:, 1], y[:, 0]) + np.pi) / (2 * np.pi) * n_phi).astype(int),
-                    n_phi - 1)
+    ip = np.minimum(
+        ((np.arctan2(y[:, 1], y[:, 0]) + np.pi) / (2 * np.pi) * n_phi).astype(int), n_phi - 1
+    )
     return len(np.unique(iz * n_phi + ip)) / (n_z * n_phi)
 
 
-def cylinder_coverage(points: np.typing.ArrayLike, cylinder: Primitive, n_sectors: int = 36
-                      ) -> float:
+def cylinder_coverage(
+    points: np.typing.ArrayLike, cylinder: Primitive, n_sectors: int = 36
+) -> float:
     """Fraction of the turn around a cylinder's axis reached by the points (``n_sectors``)."""
     y = np.asarray(points, dtype=np.float64) - cylinder.center
     u, v = y @ cylinder.frame[:, 0], y @ cylinder.frame[:, 1]
-    sector = np.minimum(((np.arctan2(v, u) + np.pi) / (2 * np.pi) * n_sectors).astype(int),
-                        n_sectors - 1)
+    sector = np.minimum(
+        ((np.arctan2(v, u) + np.pi) / (2 * np.pi) * n_sectors).astype(int), n_sectors - 1
+    )
     return len(np.unique(sector)) / n_sectors
 
 

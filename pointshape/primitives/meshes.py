@@ -39,7 +39,8 @@ def _o3d():
 def _positive(value: float | None, what: str, prim: Primitive) -> float:
     if value is None or not np.isfinite(value) or value <= 0:
         raise InputError(
-            f"cannot mesh a {prim.type}: {what} must be a positive number, got {value!r}")
+            f"cannot mesh a {prim.type}: {what} must be a positive number, got {value!r}"
+        )
     return float(value)
 
 
@@ -72,13 +73,17 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
     frame = np.asarray(prim.frame, dtype=np.float64).reshape(3, 3)
     if prim.type == "sphere":
         mesh = o3d.geometry.TriangleMesh.create_sphere(
-            radius=_positive(prim.radius, "radius", prim), resolution=max(resolution // 2, 2))
+            radius=_positive(prim.radius, "radius", prim), resolution=max(resolution // 2, 2)
+        )
         verts = np.asarray(mesh.vertices) + center
         return verts, np.asarray(mesh.triangles, dtype=np.int32)
     if prim.type == "cylinder":
         mesh = o3d.geometry.TriangleMesh.create_cylinder(
             radius=_positive(prim.radius, "radius", prim),
-            height=_positive(prim.height, "height", prim), resolution=resolution, split=1)
+            height=_positive(prim.height, "height", prim),
+            resolution=resolution,
+            split=1,
+        )
         local, tris = np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int32)
     else:
         if prim.extent is None:
@@ -94,9 +99,12 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
     return local @ frame.T + center, tris
 
 
-def to_open3d(vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
-              color: tuple[float, float, float] | None = None,
-              vertex_colors: np.typing.ArrayLike | None = None):
+def to_open3d(
+    vertices: np.typing.ArrayLike,
+    triangles: np.typing.ArrayLike,
+    color: tuple[float, float, float] | None = None,
+    vertex_colors: np.typing.ArrayLike | None = None,
+):
     """Legacy ``open3d.geometry.TriangleMesh`` from arrays, with vertex normals and colours.
 
     Parameters
@@ -117,8 +125,9 @@ def to_open3d(vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
         raise InputError(
             f"Expected triangles of shape (m, 3) indexing {len(v)} vertices, got shape {t.shape}"
         )
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v),
-                                     o3d.utility.Vector3iVector(t.astype(np.int32)))
+    mesh = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(t.astype(np.int32))
+    )
     mesh.compute_vertex_normals()
     if vertex_colors is not None:
         vc = np.asarray(vertex_colors, dtype=np.float64)
@@ -130,9 +139,13 @@ def to_open3d(vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
     return mesh
 
 
-def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.typing.ArrayLike,
-               color: tuple[float, float, float] | None = None,
-               vertex_colors: np.typing.ArrayLike | None = None) -> Path:
+def write_mesh(
+    path: str | Path,
+    vertices: np.typing.ArrayLike,
+    triangles: np.typing.ArrayLike,
+    color: tuple[float, float, float] | None = None,
+    vertex_colors: np.typing.ArrayLike | None = None,
+) -> Path:
     """Write a triangle mesh to PLY (binary) or OBJ by suffix, atomically.
 
     Colours (``color`` or ``vertex_colors``, see :func:`to_open3d`) are written as vertex
@@ -149,7 +162,8 @@ def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.ty
     if suffix not in MESH_SUFFIXES:
         raise DataFormatError(
             f"cannot write a mesh as {suffix!r}: expected one of {', '.join(MESH_SUFFIXES)}",
-            path=path)
+            path=path,
+        )
     mesh = to_open3d(vertices, triangles, color, vertex_colors)
     mesh.triangle_normals = o3d.utility.Vector3dVector()  # OBJ cannot hold them; PLY need not
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -157,9 +171,13 @@ def write_mesh(path: str | Path, vertices: np.typing.ArrayLike, triangles: np.ty
     tmp_dir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         tmp = tmp_dir / path.name
-        ok = o3d.io.write_triangle_mesh(str(tmp), mesh, write_ascii=False,
-                                        write_vertex_colors=mesh.has_vertex_colors(),
-                                        print_progress=False)
+        ok = o3d.io.write_triangle_mesh(
+            str(tmp),
+            mesh,
+            write_ascii=False,
+            write_vertex_colors=mesh.has_vertex_colors(),
+            print_progress=False,
+        )
         if not ok or not tmp.is_file():
             raise DataFormatError("Open3D could not write the mesh", path=path)
         os.replace(tmp, path)

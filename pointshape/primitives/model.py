@@ -100,7 +100,8 @@ class Primitive:
     def __post_init__(self) -> None:
         if self.type not in SHAPES:
             raise InputError(
-                f"Primitive type must be one of {', '.join(SHAPES)}, got {self.type!r}")
+                f"Primitive type must be one of {', '.join(SHAPES)}, got {self.type!r}"
+            )
 
     def residuals(self, points: np.typing.ArrayLike, bounded: bool = True) -> np.ndarray:
         """Distances of ``points``, shape (n_points, 3), to the primitive's surface.
@@ -151,9 +152,11 @@ class Primitive:
         elif self.type == "sphere":
             out.update(radius=_num(self.radius))
         else:
-            out.update(normal=_vec(self.normal),
-                       extent=None if self.extent is None else [float(e) for e in self.extent],
-                       thickness=_num(self.thickness or 0.0))
+            out.update(
+                normal=_vec(self.normal),
+                extent=None if self.extent is None else [float(e) for e in self.extent],
+                thickness=_num(self.thickness or 0.0),
+            )
         out.update(
             rotation=None if self.rotation is None else np.asarray(self.rotation).tolist(),
             euler_zyx=_vec(self.euler_zyx),

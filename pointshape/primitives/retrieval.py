@@ -97,7 +97,8 @@ def _check_input(points: np.typing.ArrayLike) -> np.ndarray:
     if s[1] <= 1e-7 * s[0]:
         raise InputError(
             f"Cannot retrieve shapes: the {len(x)} points are collinear "
-            "(no sphere, cylinder or plane)")
+            "(no sphere, cylinder or plane)"
+        )
     return x
 
 
@@ -136,9 +137,11 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
         return replace(prim, posterior=posterior)
     own = matches[prim.type]
     return replace(
-        prim, posterior=posterior,
+        prim,
+        posterior=posterior,
         distances={k: float(m.distance) for k, m in matches.items()},
-        rotation=np.asarray(own.rotation), euler_zyx=np.asarray(own.euler_zyx),
+        rotation=np.asarray(own.rotation),
+        euler_zyx=np.asarray(own.euler_zyx),
         scale=np.asarray(own.scale),
     )
 
@@ -205,8 +208,9 @@ def retrieve_shapes(
 
     x = _check_input(points)
     if not isinstance(outliers, bool | dict):
-        raise InputError(f"outliers must be true, false or a dict of rule parameters, "
-                         f"got {outliers!r}")
+        raise InputError(
+            f"outliers must be true, false or a dict of rule parameters, got {outliers!r}"
+        )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     gmm = MDLGaussianMixture(k0=k0, random_state=random_state).fit(x)
@@ -231,9 +235,17 @@ def retrieve_shapes(
     t3 = time.perf_counter()
     timings["merge"] = t3 - t2
     clf = classifier if classifier is not None else ShapeClassifier.load_default(features)
-    prims = [describe_primitive(p, x[merger.labels_ == i], clf)
-             for i, p in enumerate(merger.primitives_)]
+    prims = [
+        describe_primitive(p, x[merger.labels_ == i], clf) for i, p in enumerate(merger.primitives_)
+    ]
     timings["describe"] = time.perf_counter() - t3
-    return ShapeRetrieval(primitives=prims, labels_=merger.labels_.copy(), outlier_mask=mask,
-                          component_labels=comp, gmm=gmm, noise=merger.noise_, merger=merger,
-                          timings=timings)
+    return ShapeRetrieval(
+        primitives=prims,
+        labels_=merger.labels_.copy(),
+        outlier_mask=mask,
+        component_labels=comp,
+        gmm=gmm,
+        noise=merger.noise_,
+        merger=merger,
+        timings=timings,
+    )

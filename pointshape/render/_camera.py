@@ -86,8 +86,9 @@ def intrinsics_from_fov(width: int, height: int, fov_deg: float = 30.0) -> np.nd
     return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
-def look_at(eye: np.typing.ArrayLike, center: np.typing.ArrayLike,
-            up: np.typing.ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
+def look_at(
+    eye: np.typing.ArrayLike, center: np.typing.ArrayLike, up: np.typing.ArrayLike = (0.0, 0.0, 1.0)
+) -> np.ndarray:
     """``world2camera`` of a camera at ``eye`` looking at ``center`` with ``up`` up in the image.
 
     Parameters
@@ -147,9 +148,15 @@ def robust_bounds(points: np.typing.ArrayLike, trim: float = 0.01) -> tuple[np.n
     return pts.min(axis=0), pts.max(axis=0)
 
 
-def frame_view(points: np.typing.ArrayLike, view: str = "iso", width: int = 1280,
-               height: int = 960, fov_deg: float = 30.0, fill: float = 0.85,
-               trim: float = 0.01) -> PinholeCamera:
+def frame_view(
+    points: np.typing.ArrayLike,
+    view: str = "iso",
+    width: int = 1280,
+    height: int = 960,
+    fov_deg: float = 30.0,
+    fill: float = 0.85,
+    trim: float = 0.01,
+) -> PinholeCamera:
     """A camera that looks at the points from a named direction and fills the frame with them.
 
     The box of the points (robust: :func:`robust_bounds`) is centred in the image and
@@ -177,8 +184,9 @@ def frame_view(points: np.typing.ArrayLike, view: str = "iso", width: int = 1280
     camera : PinholeCamera
     """
     if view not in _VIEWS:
-        raise InputError(f"unknown view {view!r}; expected one of {', '.join(VIEW_NAMES)} "
-                         "or a camera mapping")
+        raise InputError(
+            f"unknown view {view!r}; expected one of {', '.join(VIEW_NAMES)} or a camera mapping"
+        )
     if not 0.0 < fill <= 1.0:
         raise InputError(f"fill must be in (0, 1], got {fill}")
     K = intrinsics_from_fov(width, height, fov_deg)
@@ -193,8 +201,12 @@ def frame_view(points: np.typing.ArrayLike, view: str = "iso", width: int = 1280
     tan_x = (width / 2.0) / K[0, 0] * fill
     tan_y = (height / 2.0) / K[1, 1] * fill
     # a corner at (x, y, z) fits if |x| <= tan_x (d + z): d >= |x| / tan_x - z
-    d = float(max(np.max(np.abs(rel[:, 0]) / tan_x - rel[:, 2]),
-                  np.max(np.abs(rel[:, 1]) / tan_y - rel[:, 2])))
+    d = float(
+        max(
+            np.max(np.abs(rel[:, 0]) / tan_x - rel[:, 2]),
+            np.max(np.abs(rel[:, 1]) / tan_y - rel[:, 2]),
+        )
+    )
     eye = center + back * d
     radius = float(np.linalg.norm(half))
     near = max(1e-3, 0.5 * (d - radius))
@@ -202,14 +214,17 @@ def frame_view(points: np.typing.ArrayLike, view: str = "iso", width: int = 1280
     return PinholeCamera(K, look_at(eye, center, up), width, height, near, far)
 
 
-def camera_from_mapping(spec: Mapping[str, Any], width: int, height: int,
-                        points: np.typing.ArrayLike | None = None) -> PinholeCamera:
+def camera_from_mapping(
+    spec: Mapping[str, Any], width: int, height: int, points: np.typing.ArrayLike | None = None
+) -> PinholeCamera:
     """A camera from a mapping: ``{"K", "world2camera", "near"?, "far"?}`` (pinhole) or
     ``{"eye", "center", "up"?, "fov_deg"?}`` (look-at)."""
     unknown = set(spec) - {"K", "world2camera", "near", "far", "eye", "center", "up", "fov_deg"}
     if unknown:
-        raise InputError(f"unknown camera key(s) {', '.join(sorted(unknown))}; expected K and "
-                         "world2camera, or eye, center, up and fov_deg")
+        raise InputError(
+            f"unknown camera key(s) {', '.join(sorted(unknown))}; expected K and "
+            "world2camera, or eye, center, up and fov_deg"
+        )
     near = float(spec.get("near", 0.01))
     far = float(spec.get("far", 100.0))
     if not 0.0 < near < far:
@@ -219,10 +234,16 @@ def camera_from_mapping(spec: Mapping[str, Any], width: int, height: int,
 
         if "K" not in spec or "world2camera" not in spec:
             raise InputError("a pinhole camera needs both K (3x3) and world2camera (4x4)")
-        return PinholeCamera(check_intrinsics(spec["K"]), check_transform(spec["world2camera"]),
-                             *check_image_size(width, height), near, far)
+        return PinholeCamera(
+            check_intrinsics(spec["K"]),
+            check_transform(spec["world2camera"]),
+            *check_image_size(width, height),
+            near,
+            far,
+        )
     if "eye" not in spec or "center" not in spec:
         raise InputError("a look-at camera needs eye and center (and optionally up, fov_deg)")
     K = intrinsics_from_fov(width, height, float(spec.get("fov_deg", 30.0)))
-    return PinholeCamera(K, look_at(spec["eye"], spec["center"], spec.get("up", (0, 0, 1))),
-                         width, height, near, far)
+    return PinholeCamera(
+        K, look_at(spec["eye"], spec["center"], spec.get("up", (0, 0, 1))), width, height, near, far
+    )

@@ -18,8 +18,9 @@ from typing import Any
 from pointshape.errors import RenderError
 from pointshape.render import _protocol
 
-INSTALL_HINT = ("install mesa-vulkan-drivers (apt-get install mesa-vulkan-drivers libvulkan1 "
-                "libegl1)")
+INSTALL_HINT = (
+    "install mesa-vulkan-drivers (apt-get install mesa-vulkan-drivers libvulkan1 libegl1)"
+)
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
@@ -37,8 +38,11 @@ def _stderr_tail(fh, max_chars: int = 400) -> str:
     lines = [_ANSI.sub("", ln).strip() for ln in text.splitlines()]
     lines = [ln for ln in lines if ln]
     # Filament's panic says "reason: ..."; Open3D's own messages carry "[Open3D ...]".
-    key = [ln for ln in lines if ln.startswith(("reason:", "what():", "terminate called"))
-           or "error" in ln.lower()]
+    key = [
+        ln
+        for ln in lines
+        if ln.startswith(("reason:", "what():", "terminate called")) or "error" in ln.lower()
+    ]
     tail = " | ".join((key or lines)[-3:])
     return tail[:max_chars]
 
@@ -84,14 +88,17 @@ class RenderWorker:
             return self
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parents[2])  # so the child imports this pointshape
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
-                                    else "")
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         self._stderr = tempfile.TemporaryFile()
         try:
             self._proc = subprocess.Popen(
                 [sys.executable, "-m", "pointshape.render._worker"],
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, env=env,
-                close_fds=True)
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=self._stderr,
+                env=env,
+                close_fds=True,
+            )
         except OSError as exc:
             self._cleanup()
             raise unavailable(f"cannot start the render process ({exc})") from None
@@ -177,8 +184,11 @@ class RenderWorker:
                 self._proc.kill()
                 self._cleanup()
                 what = f"the render process did not answer within {self._timeout_used:.0f} s"
-                raise unavailable(what) if starting else RenderError(
-                    f"offscreen rendering failed: {what}")
+                raise (
+                    unavailable(what)
+                    if starting
+                    else RenderError(f"offscreen rendering failed: {what}")
+                )
             chunk = os.read(fd, min(n - got, 1 << 22))
             if not chunk:
                 raise self._died(starting)
@@ -239,8 +249,11 @@ def shared_worker() -> RenderWorker:
                 _verdict = (False, reason)
                 raise
             _shared = worker
-            _verdict = (True, f"Open3D {worker.info_.get('open3d', '?')} offscreen renderer "
-                              f"in process {worker.info_.get('pid', '?')}")
+            _verdict = (
+                True,
+                f"Open3D {worker.info_.get('open3d', '?')} offscreen renderer "
+                f"in process {worker.info_.get('pid', '?')}",
+            )
         return _shared
 
 

@@ -42,8 +42,9 @@ def _int_array(values: np.typing.ArrayLike, name: str) -> np.ndarray:
     if arr.ndim == 2 and arr.shape[1] == 1:
         arr = arr[:, 0]
     if arr.ndim != 1:
-        raise InputError(f"Expected {name} of shape (n_points,) or (n_points, 1), got shape "
-                         f"{arr.shape}")
+        raise InputError(
+            f"Expected {name} of shape (n_points,) or (n_points, 1), got shape {arr.shape}"
+        )
     if arr.dtype.kind == "f":
         if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
             raise InputError(f"Expected integer {name}, got non-integer values")
@@ -144,8 +145,9 @@ def rgb_unit(colors: np.typing.ArrayLike) -> np.ndarray:
     return np.clip(scaled, 0.0, 1.0)
 
 
-def colors_for(color_by: str, points: np.typing.ArrayLike,
-               attributes: dict[str, np.ndarray] | None = None) -> np.ndarray:
+def colors_for(
+    color_by: str, points: np.typing.ArrayLike, attributes: dict[str, np.ndarray] | None = None
+) -> np.ndarray:
     """Colours of a cloud by one of :data:`COLOR_BY`, from its points and attributes.
 
     Parameters
@@ -167,8 +169,10 @@ def colors_for(color_by: str, points: np.typing.ArrayLike,
     if color_by in ("station", "label", "colors"):
         if color_by not in attributes:
             have = ", ".join(sorted(attributes)) or "none"
-            raise InputError(f"color_by {color_by!r} needs the per-point attribute {color_by!r}; "
-                             f"the cloud has: {have}")
+            raise InputError(
+                f"color_by {color_by!r} needs the per-point attribute {color_by!r}; "
+                f"the cloud has: {have}"
+            )
         if color_by == "colors":
             return rgb_unit(attributes["colors"])
         fn = colors_by_station if color_by == "station" else colors_by_label

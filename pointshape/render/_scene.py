@@ -20,8 +20,18 @@ from pointshape.render._client import RenderWorker, run_jobs
 from pointshape.render._colors import NEUTRAL_RGB, OUTLIER_RGB
 
 _CLOUD_KEYS = {"points", "colors", "point_size"}
-_MESH_KEYS = {"vertices", "triangles", "color", "vertex_colors", "opacity", "style", "shading",
-              "texture", "uvs", "line_width"}
+_MESH_KEYS = {
+    "vertices",
+    "triangles",
+    "color",
+    "vertex_colors",
+    "opacity",
+    "style",
+    "shading",
+    "texture",
+    "uvs",
+    "line_width",
+}
 
 
 def _rgb(value: Any, name: str) -> np.ndarray:
@@ -36,8 +46,9 @@ def _colors(value: Any, n: int, name: str) -> np.ndarray:
     if arr.ndim == 1:
         return np.tile(_rgb(arr, name), (n, 1))
     if arr.shape != (n, 3):
-        raise InputError(f"{name} must have shape ({n}, 3) (one RGB per point) or (3,), got "
-                         f"shape {arr.shape}")
+        raise InputError(
+            f"{name} must have shape ({n}, 3) (one RGB per point) or (3,), got shape {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)) or (n and (arr.min() < 0 or arr.max() > 1)):
         raise InputError(f"{name} must be RGB values in [0, 1]")
     return arr
@@ -65,8 +76,10 @@ def check_cloud_spec(spec: Mapping[str, Any], index: int = 0) -> dict[str, Any]:
         raise InputError(f"{where} must be a mapping with 'points', got {type(spec).__name__}")
     unknown = set(spec) - _CLOUD_KEYS
     if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; expected "
-                         f"{', '.join(sorted(_CLOUD_KEYS))}")
+        raise InputError(
+            f"{where}: unknown key(s) {', '.join(sorted(unknown))}; expected "
+            f"{', '.join(sorted(_CLOUD_KEYS))}"
+        )
     if "points" not in spec:
         raise InputError(f"{where}: missing 'points' (array of shape (n_points, 3))")
     pts = check_points(spec["points"], min_points=0, name=f"{where}.points")
@@ -90,24 +103,31 @@ def check_mesh_spec(spec: Mapping[str, Any] | Sequence[Any], index: int = 0) -> 
     if isinstance(spec, tuple | list) and len(spec) == 3:
         spec = {"vertices": spec[0], "triangles": spec[1], "color": spec[2]}
     if not isinstance(spec, Mapping):
-        raise InputError(f"{where} must be a mapping with 'vertices' and 'triangles' or a "
-                         f"(vertices, triangles, rgb) tuple, got {type(spec).__name__}")
+        raise InputError(
+            f"{where} must be a mapping with 'vertices' and 'triangles' or a "
+            f"(vertices, triangles, rgb) tuple, got {type(spec).__name__}"
+        )
     unknown = set(spec) - _MESH_KEYS
     if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; expected "
-                         f"{', '.join(sorted(_MESH_KEYS))}")
+        raise InputError(
+            f"{where}: unknown key(s) {', '.join(sorted(unknown))}; expected "
+            f"{', '.join(sorted(_MESH_KEYS))}"
+        )
     for key in ("vertices", "triangles"):
         if key not in spec:
             raise InputError(f"{where}: missing {key!r}")
     verts = check_points(spec["vertices"], min_points=0, name=f"{where}.vertices")
     tri = np.asarray(spec["triangles"])
     if tri.ndim != 2 or tri.shape[1] != 3 or (tri.size and tri.dtype.kind not in "iu"):
-        raise InputError(f"{where}.triangles must be integers of shape (n_triangles, 3), got "
-                         f"shape {tri.shape} dtype {tri.dtype}")
+        raise InputError(
+            f"{where}.triangles must be integers of shape (n_triangles, 3), got "
+            f"shape {tri.shape} dtype {tri.dtype}"
+        )
     tri = tri.astype(np.int32)
     if tri.size and (tri.min() < 0 or tri.max() >= len(verts)):
-        raise InputError(f"{where}.triangles index vertices 0..{len(verts) - 1}, got "
-                         f"{tri.min()}..{tri.max()}")
+        raise InputError(
+            f"{where}.triangles index vertices 0..{len(verts) - 1}, got {tri.min()}..{tri.max()}"
+        )
     style = spec.get("style", "solid")
     if style not in ("solid", "wireframe"):
         raise InputError(f"{where}.style must be 'solid' or 'wireframe', got {style!r}")
@@ -128,19 +148,29 @@ def check_mesh_spec(spec: Mapping[str, Any] | Sequence[Any], index: int = 0) -> 
     if tex is not None:
         tex = np.asarray(tex)
         if tex.ndim != 3 or tex.shape[2] != 3 or tex.dtype != np.uint8 or min(tex.shape[:2]) < 1:
-            raise InputError(f"{where}.texture must be uint8 of shape (h, w, 3), got shape "
-                             f"{tex.shape} dtype {tex.dtype}")
+            raise InputError(
+                f"{where}.texture must be uint8 of shape (h, w, 3), got shape "
+                f"{tex.shape} dtype {tex.dtype}"
+            )
         uvs = np.asarray(uvs, dtype=np.float64)
         if uvs.shape != (3 * len(tri), 2) or not np.all(np.isfinite(uvs)):
-            raise InputError(f"{where}.uvs must be finite, shape ({3 * len(tri)}, 2) (one per "
-                             f"triangle corner), got shape {uvs.shape}")
+            raise InputError(
+                f"{where}.uvs must be finite, shape ({3 * len(tri)}, 2) (one per "
+                f"triangle corner), got shape {uvs.shape}"
+            )
         if shading != "unlit":
             raise InputError(f"{where}: textures need shading 'unlit'")
     return {
-        "type": "mesh", "vertices": verts, "triangles": tri,
+        "type": "mesh",
+        "vertices": verts,
+        "triangles": tri,
         "color": _rgb(spec.get("color", OUTLIER_RGB), f"{where}.color"),
-        "vertex_colors": vc, "opacity": opacity, "style": style, "shading": shading,
-        "texture": tex, "uvs": uvs,
+        "vertex_colors": vc,
+        "opacity": opacity,
+        "style": style,
+        "shading": shading,
+        "texture": tex,
+        "uvs": uvs,
         "line_width": _number(spec.get("line_width", 1.0), f"{where}.line_width", 0.5, 16.0),
     }
 
@@ -177,10 +207,15 @@ def write_png(path: str | Path, rgb: np.ndarray, compression: int = 6) -> Path:
         raise InputError(f"render output {path} must end in .png")
     rgb = np.asarray(rgb)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise InputError(f"Expected an RGB image of shape (h, w, 3) uint8, got shape {rgb.shape} "
-                         f"dtype {rgb.dtype}")
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]),
-                           [cv2.IMWRITE_PNG_COMPRESSION, int(compression)])
+        raise InputError(
+            f"Expected an RGB image of shape (h, w, 3) uint8, got shape {rgb.shape} "
+            f"dtype {rgb.dtype}"
+        )
+    ok, buf = cv2.imencode(
+        ".png",
+        np.ascontiguousarray(rgb[..., ::-1]),
+        [cv2.IMWRITE_PNG_COMPRESSION, int(compression)],
+    )
     if not ok:  # pragma: no cover - OpenCV fails only on absurd input
         raise InputError(f"could not encode {path} as PNG")
     return atomic_write_bytes(path, buf.tobytes())
@@ -199,16 +234,30 @@ def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill, t
         raise InputError(f"view must be 'iso', 'front', 'top' or a camera mapping, got {view!r}")
     if (cam.width, cam.height) != (width, height):
         raise InputError(f"camera is {cam.width}x{cam.height}, image is {width}x{height}")
-    return {"width": width, "height": height, "background": _rgb(background, "background"),
-            "depth": False, "cameras": [_camera_job(cam)], "geometries": geoms}
+    return {
+        "width": width,
+        "height": height,
+        "background": _rgb(background, "background"),
+        "depth": False,
+        "cameras": [_camera_job(cam)],
+        "geometries": geoms,
+    }
 
 
-def render_scene(path_png: str | Path | None, clouds: Sequence[Mapping[str, Any]] = (),
-                 meshes: Sequence[Any] = (), width: int = 1280, height: int = 960,
-                 view: str | Mapping[str, Any] | PinholeCamera = "iso",
-                 background: Sequence[float] = (1.0, 1.0, 1.0), *, fov_deg: float = 30.0,
-                 fill: float = 0.85, trim: float = 0.01,
-                 worker: RenderWorker | None = None) -> np.ndarray:
+def render_scene(
+    path_png: str | Path | None,
+    clouds: Sequence[Mapping[str, Any]] = (),
+    meshes: Sequence[Any] = (),
+    width: int = 1280,
+    height: int = 960,
+    view: str | Mapping[str, Any] | PinholeCamera = "iso",
+    background: Sequence[float] = (1.0, 1.0, 1.0),
+    *,
+    fov_deg: float = 30.0,
+    fill: float = 0.85,
+    trim: float = 0.01,
+    worker: RenderWorker | None = None,
+) -> np.ndarray:
     """Render clouds and meshes offscreen into a PNG.
 
     Parameters
@@ -247,15 +296,28 @@ def render_scene(path_png: str | Path | None, clouds: Sequence[Mapping[str, Any]
     InputError
         If a cloud, mesh or camera is malformed.
     """
-    return render_scenes([{"path_png": path_png, "clouds": clouds, "meshes": meshes,
-                           "width": width, "height": height, "view": view,
-                           "background": background, "fov_deg": fov_deg, "fill": fill,
-                           "trim": trim}],
-                         worker=worker)[0]
+    return render_scenes(
+        [
+            {
+                "path_png": path_png,
+                "clouds": clouds,
+                "meshes": meshes,
+                "width": width,
+                "height": height,
+                "view": view,
+                "background": background,
+                "fov_deg": fov_deg,
+                "fill": fill,
+                "trim": trim,
+            }
+        ],
+        worker=worker,
+    )[0]
 
 
-def render_scenes(scenes: Sequence[Mapping[str, Any]],
-                  worker: RenderWorker | None = None) -> list[np.ndarray]:
+def render_scenes(
+    scenes: Sequence[Mapping[str, Any]], worker: RenderWorker | None = None
+) -> list[np.ndarray]:
     """Render several scenes on one worker (one start-up for the batch).
 
     Parameters
@@ -268,18 +330,36 @@ def render_scenes(scenes: Sequence[Mapping[str, Any]],
     -------
     images : list of ndarray, shape (height, width, 3), uint8
     """
-    allowed = {"path_png", "clouds", "meshes", "width", "height", "view", "background",
-               "fov_deg", "fill", "trim"}
+    allowed = {
+        "path_png",
+        "clouds",
+        "meshes",
+        "width",
+        "height",
+        "view",
+        "background",
+        "fov_deg",
+        "fill",
+        "trim",
+    }
     jobs, paths = [], []
     for i, sc in enumerate(scenes):
         unknown = set(sc) - allowed
         if unknown:
             raise InputError(f"scenes[{i}]: unknown key(s) {', '.join(sorted(unknown))}")
-        jobs.append(_scene_job(sc.get("clouds", ()), sc.get("meshes", ()),
-                               sc.get("width", 1280), sc.get("height", 960),
-                               sc.get("view", "iso"), sc.get("background", (1.0, 1.0, 1.0)),
-                               sc.get("fov_deg", 30.0), sc.get("fill", 0.85),
-                               sc.get("trim", 0.01)))
+        jobs.append(
+            _scene_job(
+                sc.get("clouds", ()),
+                sc.get("meshes", ()),
+                sc.get("width", 1280),
+                sc.get("height", 960),
+                sc.get("view", "iso"),
+                sc.get("background", (1.0, 1.0, 1.0)),
+                sc.get("fov_deg", 30.0),
+                sc.get("fill", 0.85),
+                sc.get("trim", 0.01),
+            )
+        )
         p = sc.get("path_png")
         if p is not None and Path(p).suffix.lower() != ".png":
             raise InputError(f"scenes[{i}]: render output {p} must end in .png")
@@ -294,10 +374,14 @@ def render_scenes(scenes: Sequence[Mapping[str, Any]],
     return images
 
 
-def render_pinhole_views(cameras: Sequence[PinholeCamera], clouds: Sequence[Any] = (),
-                         meshes: Sequence[Any] = (), background: Sequence[float] = (1.0, 1.0, 1.0),
-                         depth: bool = True, worker: RenderWorker | None = None
-                         ) -> list[tuple[np.ndarray, np.ndarray | None]]:
+def render_pinhole_views(
+    cameras: Sequence[PinholeCamera],
+    clouds: Sequence[Any] = (),
+    meshes: Sequence[Any] = (),
+    background: Sequence[float] = (1.0, 1.0, 1.0),
+    depth: bool = True,
+    worker: RenderWorker | None = None,
+) -> list[tuple[np.ndarray, np.ndarray | None]]:
     """Render one scene from several pinhole cameras of the same image size (one upload).
 
     Returns
@@ -311,22 +395,35 @@ def render_pinhole_views(cameras: Sequence[PinholeCamera], clouds: Sequence[Any]
     sizes = {(c.width, c.height) for c in cameras}
     if len(sizes) != 1:
         raise InputError(f"all cameras of one render must have one image size, got {sizes}")
-    (w, h), = sizes
-    job = {"width": w, "height": h, "background": _rgb(background, "background"),
-           "depth": bool(depth), "cameras": [_camera_job(c) for c in cameras],
-           "geometries": _geometries(clouds, meshes)}
+    ((w, h),) = sizes
+    job = {
+        "width": w,
+        "height": h,
+        "background": _rgb(background, "background"),
+        "depth": bool(depth),
+        "cameras": [_camera_job(c) for c in cameras],
+        "geometries": _geometries(clouds, meshes),
+    }
     out = run_jobs([job], worker)[0]
     if depth:
-        out = [(rgb, np.where(d > cam.far * 0.999, np.inf, d).astype(np.float32))
-               for (rgb, d), cam in zip(out, cameras, strict=True)]
+        out = [
+            (rgb, np.where(d > cam.far * 0.999, np.inf, d).astype(np.float32))
+            for (rgb, d), cam in zip(out, cameras, strict=True)
+        ]
     return out
 
 
-def render_pinhole(K: np.typing.ArrayLike, width: int, height: int,
-                   world2camera: np.typing.ArrayLike, scene: Mapping[str, Any],
-                   background: Sequence[float] = (1.0, 1.0, 1.0), near: float = 0.01,
-                   far: float = 100.0, worker: RenderWorker | None = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def render_pinhole(
+    K: np.typing.ArrayLike,
+    width: int,
+    height: int,
+    world2camera: np.typing.ArrayLike,
+    scene: Mapping[str, Any],
+    background: Sequence[float] = (1.0, 1.0, 1.0),
+    near: float = 0.01,
+    far: float = 100.0,
+    worker: RenderWorker | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Render what a calibrated pinhole camera sees: image and depth.
 
     Pixel conventions are OpenCV's: the point ``X`` (world) lands at
@@ -356,13 +453,16 @@ def render_pinhole(K: np.typing.ArrayLike, width: int, height: int,
 
     unknown = set(scene) - {"clouds", "meshes"}
     if unknown:
-        raise InputError(f"scene: unknown key(s) {', '.join(sorted(unknown))}; expected clouds, "
-                         "meshes")
+        raise InputError(
+            f"scene: unknown key(s) {', '.join(sorted(unknown))}; expected clouds, meshes"
+        )
     if not 0.0 < near < far:
         raise InputError(f"clipping needs 0 < near < far, got near={near}, far={far}")
     w, h = check_image_size(width, height)
-    cam = PinholeCamera(check_intrinsics(K), check_transform(world2camera), w, h, float(near),
-                        float(far))
-    rgb, depth = render_pinhole_views([cam], scene.get("clouds", ()), scene.get("meshes", ()),
-                                      background, True, worker)[0]
+    cam = PinholeCamera(
+        check_intrinsics(K), check_transform(world2camera), w, h, float(near), float(far)
+    )
+    rgb, depth = render_pinhole_views(
+        [cam], scene.get("clouds", ()), scene.get("meshes", ()), background, True, worker
+    )[0]
     return rgb, depth

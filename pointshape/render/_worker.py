@@ -83,22 +83,25 @@ class _Renderer:
 
     def _mesh(self, g: dict):
         np, o3d, r = self.np, self.o3d, self.rendering
-        mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(g["vertices"]),
-                                         o3d.utility.Vector3iVector(g["triangles"]))
+        mesh = o3d.geometry.TriangleMesh(
+            o3d.utility.Vector3dVector(g["vertices"]), o3d.utility.Vector3iVector(g["triangles"])
+        )
         mat = r.MaterialRecord()
         n = len(g["vertices"])
         if g["style"] == "wireframe":
             lines = o3d.geometry.LineSet.create_from_triangle_mesh(mesh)
-            lines.colors = o3d.utility.Vector3dVector(
-                np.tile(g["color"], (len(lines.lines), 1)))
+            lines.colors = o3d.utility.Vector3dVector(np.tile(g["color"], (len(lines.lines), 1)))
             mat.shader = "unlitLine"
             mat.line_width = float(g["line_width"])
             return lines, mat, False
         if g["shading"] == "unlit":
             # Vertex colours reach the image unchanged (material colours are sRGB-decoded
             # and textures too, so textures are encoded first).
-            vc = g["vertex_colors"] if g["vertex_colors"] is not None else np.tile(g["color"],
-                                                                                  (n, 1))
+            vc = (
+                g["vertex_colors"]
+                if g["vertex_colors"] is not None
+                else np.tile(g["color"], (n, 1))
+            )
             mesh.vertex_colors = o3d.utility.Vector3dVector(vc)
             mat.shader = "defaultUnlit"
             # Without UVs Open3D leaves that vertex attribute undefined, and lavapipe then
@@ -162,8 +165,9 @@ class _Renderer:
             rgb = np.array(ren.render_to_image(), dtype=np.uint8, copy=True)
             depth = None
             if job["depth"]:
-                depth = np.array(ren.render_to_depth_image(z_in_view_space=True),
-                                 dtype=np.float32, copy=True)
+                depth = np.array(
+                    ren.render_to_depth_image(z_in_view_space=True), dtype=np.float32, copy=True
+                )
             out.append((rgb[..., :3], depth))
         scene.clear_geometry()
         return out
@@ -172,11 +176,26 @@ class _Renderer:
         """Render one red point on white; return "" if it shows, else what went wrong."""
         np = self.np
         job = {
-            "width": 16, "height": 16, "background": (1.0, 1.0, 1.0), "depth": False,
-            "cameras": [{"K": [[16.0, 0, 7.5], [0, 16.0, 7.5], [0, 0, 1]],
-                         "world2camera": np.eye(4), "near": 0.1, "far": 10.0}],
-            "geometries": [{"type": "points", "points": np.array([[0.0, 0.0, 1.0]]),
-                            "colors": np.array([[1.0, 0.0, 0.0]]), "point_size": 5.0}],
+            "width": 16,
+            "height": 16,
+            "background": (1.0, 1.0, 1.0),
+            "depth": False,
+            "cameras": [
+                {
+                    "K": [[16.0, 0, 7.5], [0, 16.0, 7.5], [0, 0, 1]],
+                    "world2camera": np.eye(4),
+                    "near": 0.1,
+                    "far": 10.0,
+                }
+            ],
+            "geometries": [
+                {
+                    "type": "points",
+                    "points": np.array([[0.0, 0.0, 1.0]]),
+                    "colors": np.array([[1.0, 0.0, 0.0]]),
+                    "point_size": 5.0,
+                }
+            ],
         }
         rgb = self.render(job)[0][0]
         if os.environ.get(FAIL_ENV) == "blank":

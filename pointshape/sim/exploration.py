@@ -72,10 +72,10 @@ APPROACH, CONTACT, TRANSITION, LIFTOFF, RETREAT = range(5)
 PHASE_NAMES = ("approach", "contact", "transition", "liftoff", "retreat")
 
 _PINCH_AMPLITUDE = math.radians(75.0)  # half-range of the pinch's oscillation about an axis
-_PINCH_DRIFT = math.radians(120.0)     # how far the pinch turns round the axis over a stroke
-_PRE_CONTACT_M = 0.03                  # approach/retreat pass this far off the surface
-_TRANSITION_LIFT_M = 0.015             # lift of the fingers between strokes
-_CLEARANCE_M = 0.005                   # air paths pushed this far out of the object
+_PINCH_DRIFT = math.radians(120.0)  # how far the pinch turns round the axis over a stroke
+_PRE_CONTACT_M = 0.03  # approach/retreat pass this far off the surface
+_TRANSITION_LIFT_M = 0.015  # lift of the fingers between strokes
+_CLEARANCE_M = 0.005  # air paths pushed this far out of the object
 
 
 # --------------------------------------------------------------------------- small helpers
@@ -96,8 +96,7 @@ def _triangle(x: np.ndarray, half_passes: int) -> np.ndarray:
     return np.where(y <= 1.0, y, 2.0 - y)
 
 
-def _wobble(t: np.ndarray, rng: np.random.Generator, rms: float, max_hz: float = 0.4
-            ) -> np.ndarray:
+def _wobble(t: np.ndarray, rng: np.random.Generator, rms: float, max_hz: float = 0.4) -> np.ndarray:
     """Smooth random hand irregularity: three sinusoids, total RMS ``rms``."""
     freqs = rng.uniform(0.05, max_hz, 3)
     phases = rng.uniform(0.0, 2.0 * math.pi, 3)
@@ -105,8 +104,9 @@ def _wobble(t: np.ndarray, rng: np.random.Generator, rms: float, max_hz: float =
     return amp * np.sin(2.0 * math.pi * freqs[None, :] * t[:, None] + phases[None, :]).sum(axis=1)
 
 
-def _half_passes(duration: float, speed: float, length: float, start_lo: bool,
-                 end_lo: bool | None) -> int:
+def _half_passes(
+    duration: float, speed: float, length: float, start_lo: bool, end_lo: bool | None
+) -> int:
     """Number of sweeps over ``length`` at ``speed``; parity set so the sweep ends where asked."""
     m = max(1, int(round(duration * speed / max(length, 1e-9))))
     if end_lo is not None:
@@ -122,8 +122,7 @@ def _min_jerk(tau: np.ndarray) -> np.ndarray:
     return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
 
 
-def _polyline(waypoints: list[np.ndarray], fractions: list[float], tau: np.ndarray
-              ) -> np.ndarray:
+def _polyline(waypoints: list[np.ndarray], fractions: list[float], tau: np.ndarray) -> np.ndarray:
     """Positions along waypoints, each segment with a minimum-jerk profile over its time."""
     bounds = np.concatenate([[0.0], np.cumsum(fractions)])
     bounds /= bounds[-1]
@@ -167,13 +166,22 @@ def sensor_rotation(normal: np.ndarray, forward: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- strokes per primitive
 
-StrokeFn = Callable[[int, float, np.random.Generator, np.ndarray, np.ndarray | None, bool, float],
-                    tuple[_Track, _Track]]
+StrokeFn = Callable[
+    [int, float, np.random.Generator, np.ndarray, np.ndarray | None, bool, float],
+    tuple[_Track, _Track],
+]
 
 
-def _stroke_revolved(prim: Cylinder | Frustum | Sphere, n: int, rate: float,
-                     rng: np.random.Generator, start: np.ndarray, end: np.ndarray | None,
-                     first: bool, speed: float) -> tuple[_Track, _Track]:
+def _stroke_revolved(
+    prim: Cylinder | Frustum | Sphere,
+    n: int,
+    rate: float,
+    rng: np.random.Generator,
+    start: np.ndarray,
+    end: np.ndarray | None,
+    first: bool,
+    speed: float,
+) -> tuple[_Track, _Track]:
     """Pinch across a surface of revolution, oscillating round it and sweeping along it."""
     t = np.arange(n) / rate
     duration = n / rate
@@ -201,8 +209,12 @@ def _stroke_revolved(prim: Cylinder | Frustum | Sphere, n: int, rate: float,
     theta0 = theta_s + (math.pi / 2.0 if first else 0.0)
     freq = float(np.clip(speed / (2.0 * math.pi * _PINCH_AMPLITUDE * r_mean), 0.1, 0.7))
     drift = _PINCH_DRIFT * (1.0 if rng.random() < 0.5 else -1.0)
-    theta_i = (theta0 + drift * x + _PINCH_AMPLITUDE * np.sin(2.0 * math.pi * freq * t)
-               + _wobble(t, rng, math.radians(4.0)))
+    theta_i = (
+        theta0
+        + drift * x
+        + _PINCH_AMPLITUDE * np.sin(2.0 * math.pi * freq * t)
+        + _wobble(t, rng, math.radians(4.0))
+    )
     theta_t = theta_i + math.pi + _wobble(t, rng, math.radians(8.0))
     along_i = lo + (hi - lo) * u
     wob = (0.003 / prim.radius) if is_sphere else 0.003
@@ -215,9 +227,16 @@ def _stroke_revolved(prim: Cylinder | Frustum | Sphere, n: int, rate: float,
     return _Track(skin_i, normal_i, forward), _Track(skin_t, normal_t, forward.copy())
 
 
-def _stroke_torus(prim: TorusSegment, n: int, rate: float, rng: np.random.Generator,
-                  start: np.ndarray, end: np.ndarray | None, first: bool, speed: float
-                  ) -> tuple[_Track, _Track]:
+def _stroke_torus(
+    prim: TorusSegment,
+    n: int,
+    rate: float,
+    rng: np.random.Generator,
+    start: np.ndarray,
+    end: np.ndarray | None,
+    first: bool,
+    speed: float,
+) -> tuple[_Track, _Track]:
     """Pinch round the tube of a handle, sliding along its arc."""
     t = np.arange(n) / rate
     duration = n / rate
@@ -237,8 +256,11 @@ def _stroke_torus(prim: TorusSegment, n: int, rate: float, rng: np.random.Genera
     alpha = lo + (hi - lo) * (u if start_lo else 1.0 - u)
     amp = math.radians(70.0)
     freq = float(np.clip(speed / (2.0 * math.pi * amp * prim.minor_radius), 0.1, 0.7))
-    beta_i = (math.pi * x * (1.0 if rng.random() < 0.5 else -1.0)
-              + amp * np.sin(2.0 * math.pi * freq * t) + _wobble(t, rng, math.radians(5.0)))
+    beta_i = (
+        math.pi * x * (1.0 if rng.random() < 0.5 else -1.0)
+        + amp * np.sin(2.0 * math.pi * freq * t)
+        + _wobble(t, rng, math.radians(5.0))
+    )
     beta_t = beta_i + math.pi + _wobble(t, rng, math.radians(8.0))
     alpha_t = np.clip(alpha + _wobble(t, rng, math.radians(3.0)), lo, hi)
     tracks = []
@@ -251,8 +273,14 @@ def _stroke_torus(prim: TorusSegment, n: int, rate: float, rng: np.random.Genera
     return tracks[0], tracks[1]
 
 
-def _raster(n: int, rate: float, rng: np.random.Generator, half: np.ndarray,
-            start_local: np.ndarray, speed: float) -> tuple[np.ndarray, np.ndarray]:
+def _raster(
+    n: int,
+    rate: float,
+    rng: np.random.Generator,
+    half: np.ndarray,
+    start_local: np.ndarray,
+    speed: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """A zig-zag over a rectangle ``[-half[0], half[0]] x [-half[1], half[1]]``."""
     t = np.arange(n) / rate
     duration = n / rate
@@ -270,8 +298,9 @@ def _raster(n: int, rate: float, rng: np.random.Generator, half: np.ndarray,
     return np.clip(u, -half[0], half[0]), np.clip(v, -half[1], half[1])
 
 
-def _stroke_box_pair(box: Box, k: int, n: int, rate: float, rng: np.random.Generator,
-                     start: np.ndarray, speed: float) -> tuple[_Track, _Track]:
+def _stroke_box_pair(
+    box: Box, k: int, n: int, rate: float, rng: np.random.Generator, start: np.ndarray, speed: float
+) -> tuple[_Track, _Track]:
     """Pinch two opposite faces (normal to box axis ``k``) and raster them."""
     i, j = [m for m in range(3) if m != k]
     margin = np.minimum(0.005, 0.2 * box.size[[i, j]])
@@ -289,8 +318,9 @@ def _stroke_box_pair(box: Box, k: int, n: int, rate: float, rng: np.random.Gener
     return _Track(s_i, n_i, forward), _Track(s_t, n_t, forward.copy())
 
 
-def _stroke_rim(plane: Plane, n: int, rate: float, rng: np.random.Generator,
-                start: np.ndarray, speed: float) -> tuple[_Track, _Track]:
+def _stroke_rim(
+    plane: Plane, n: int, rate: float, rng: np.random.Generator, start: np.ndarray, speed: float
+) -> tuple[_Track, _Track]:
     """The index runs round the board's rim; the thumb supports it from below."""
     a, b = plane.extent[0] / 2.0, plane.extent[1] / 2.0
     R = plane.rotation
@@ -305,9 +335,9 @@ def _stroke_rim(plane: Plane, n: int, rate: float, rng: np.random.Generator,
         off = p - np.concatenate([[0.0], ends[:-1]])[side]
         uv = np.empty((p.shape[0], 2))
         nrm = np.zeros((p.shape[0], 2))
-        for s, (u0, v0, du, dv, nu, nv) in enumerate((
-                (a, -b, 0, 1, 1, 0), (a, b, -1, 0, 0, 1),
-                (-a, b, 0, -1, -1, 0), (-a, -b, 1, 0, 0, -1))):
+        for s, (u0, v0, du, dv, nu, nv) in enumerate(
+            ((a, -b, 0, 1, 1, 0), (a, b, -1, 0, 0, 1), (-a, b, 0, -1, -1, 0), (-a, -b, 1, 0, 0, -1))
+        ):
             m = side == s
             uv[m, 0] = u0 + du * off[m]
             uv[m, 1] = v0 + dv * off[m]
@@ -329,7 +359,7 @@ def _stroke_rim(plane: Plane, n: int, rate: float, rng: np.random.Generator,
     inset = min(0.015, 0.4 * min(a, b))
     uv_t = uv - inset * nrm + np.column_stack([_wobble(t, rng, 0.003), _wobble(t, rng, 0.003)])
     uv_t = np.clip(uv_t, [-a, -b], [a, b])
-    skin_t = (plane.center + uv_t[:, :1] * R[:, 0] + uv_t[:, 1:] * R[:, 1] - half_t * R[:, 2])
+    skin_t = plane.center + uv_t[:, :1] * R[:, 0] + uv_t[:, 1:] * R[:, 1] - half_t * R[:, 2]
     normal_t = np.broadcast_to(-R[:, 2], (n, 3)).copy()
     tangent = np.gradient(uv, axis=0)
     forward = tangent[:, :1] * R[:, 0] + tangent[:, 1:] * R[:, 1] + 1e-9 * R[:, 2]
@@ -339,28 +369,55 @@ def _stroke_rim(plane: Plane, n: int, rate: float, rng: np.random.Generator,
 def _stroke_plan(prim: Primitive) -> list[tuple[float, StrokeFn]]:
     """The strokes that explore one primitive: (fraction of its contact time, generator)."""
     if isinstance(prim, Cylinder | Frustum | Sphere):
-        return [(1.0, lambda n, rate, rng, s, e, first, v: _stroke_revolved(
-            prim, n, rate, rng, s, e, first, v))]
+        return [
+            (
+                1.0,
+                lambda n, rate, rng, s, e, first, v: _stroke_revolved(
+                    prim, n, rate, rng, s, e, first, v
+                ),
+            )
+        ]
     if isinstance(prim, TorusSegment):
-        return [(1.0, lambda n, rate, rng, s, e, first, v: _stroke_torus(
-            prim, n, rate, rng, s, e, first, v))]
+        return [
+            (
+                1.0,
+                lambda n, rate, rng, s, e, first, v: _stroke_torus(
+                    prim, n, rate, rng, s, e, first, v
+                ),
+            )
+        ]
     if isinstance(prim, Plane):
         box = prim.as_box()
         rim = max(prim.rim_share, 0.0)
-        plan = [(1.0 - rim, lambda n, rate, rng, s, e, first, v: _stroke_box_pair(
-            box, 2, n, rate, rng, s, v))]
+        plan = [
+            (
+                1.0 - rim,
+                lambda n, rate, rng, s, e, first, v: _stroke_box_pair(box, 2, n, rate, rng, s, v),
+            )
+        ]
         if rim > 0:
-            plan.append((rim, lambda n, rate, rng, s, e, first, v: _stroke_rim(
-                prim, n, rate, rng, s, v)))
+            plan.append(
+                (rim, lambda n, rate, rng, s, e, first, v: _stroke_rim(prim, n, rate, rng, s, v))
+            )
         return plan
     if isinstance(prim, Box):
         areas = np.array([prim.face_area(k) for k in range(3)])
         shares = np.maximum(areas / areas.sum(), 0.15)
         shares /= shares.sum()
         order = np.argsort(-areas, kind="stable")
-        return [(float(shares[k]), (lambda kk: lambda n, rate, rng, s, e, first, v:
-                                    _stroke_box_pair(prim, kk, n, rate, rng, s, v))(int(k)))
-                for k in order]
+        return [
+            (
+                float(shares[k]),
+                (
+                    lambda kk: (
+                        lambda n, rate, rng, s, e, first, v: _stroke_box_pair(
+                            prim, kk, n, rate, rng, s, v
+                        )
+                    )
+                )(int(k)),
+            )
+            for k in order
+        ]
     raise InputError(f"no exploration strategy for primitive type {prim.type!r}")
 
 
@@ -476,14 +533,16 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def _sdf_gradient(obj: SimObject, points: np.ndarray) -> np.ndarray:
     """Unit gradient of the object's signed distance (central differences), shape (n, 3)."""
     h = 1e-6
-    grad = np.column_stack([
-        (obj.sdf(points + h * e) - obj.sdf(points - h * e)) / (2 * h) for e in np.eye(3)])
+    grad = np.column_stack(
+        [(obj.sdf(points + h * e) - obj.sdf(points - h * e)) / (2 * h) for e in np.eye(3)]
+    )
     g = np.linalg.norm(grad, axis=1, keepdims=True)
     return np.where(g > 1e-9, grad / np.maximum(g, 1e-12), [[0.0, 0.0, 1.0]])
 
 
-def _push_out(obj: SimObject, points: np.ndarray, clearance: float, tol: float = 1e-4
-              ) -> np.ndarray:
+def _push_out(
+    obj: SimObject, points: np.ndarray, clearance: float, tol: float = 1e-4
+) -> np.ndarray:
     """Move the points that are inside the object to ``clearance`` outside it.
 
     Follows the numerical gradient of the object's signed distance (a few
@@ -502,9 +561,14 @@ def _push_out(obj: SimObject, points: np.ndarray, clearance: float, tol: float =
     return p
 
 
-def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: float = 15.0,
-                         sensor_offset_m: float = 0.006, seed: int = 0,
-                         noise: TrackerNoise | None = None) -> Simulation:
+def simulate_exploration(
+    obj: SimObject,
+    duration_s: float = 60.0,
+    rate_hz: float = 15.0,
+    sensor_offset_m: float = 0.006,
+    seed: int = 0,
+    noise: TrackerNoise | None = None,
+) -> Simulation:
     """Simulate a two-finger grasp exploration of ``obj`` and what the tracker records.
 
     Parameters
@@ -532,17 +596,20 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
     ConfigError
         If the duration is too short for the approach, retreat, transitions and strokes.
     """
-    for name, v, lo, hi in (("duration_s", duration_s, 0.0, 3600.0),
-                            ("rate_hz", rate_hz, 0.0, 1000.0),
-                            ("sensor_offset_m", sensor_offset_m, -1e-12, 0.05)):
+    for name, v, lo, hi in (
+        ("duration_s", duration_s, 0.0, 3600.0),
+        ("rate_hz", rate_hz, 0.0, 1000.0),
+        ("sensor_offset_m", sensor_offset_m, -1e-12, 0.05),
+    ):
         if not (isinstance(v, int | float) and math.isfinite(v) and lo < v <= hi):
             raise ConfigError(f"{name}: expected a number in ({lo:g}, {hi:g}], got {v!r}")
     if not isinstance(seed, int | np.integer) or seed < 0:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
     ex = obj.exploration
     if noise is None:
-        noise = TrackerNoise(obj.noise.floor_rms_m, obj.noise.rms_per_speed_s,
-                             obj.noise.orientation_std_deg)
+        noise = TrackerNoise(
+            obj.noise.floor_rms_m, obj.noise.rms_per_speed_s, obj.noise.orientation_std_deg
+        )
     streams = np.random.SeedSequence(int(seed)).spawn(4)
     rng_path, rng_lift, rng_pos, rng_rot = (np.random.default_rng(s) for s in streams)
 
@@ -560,7 +627,8 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
             f"duration {duration_s:g} s at {rate_hz:g} Hz gives {n_frames} frames; object "
             f"{obj.name!r} needs at least {needed} (approach, retreat, {n_strokes} contact "
             f"stroke(s) of {MIN_STROKE_FRAMES} or more frames and the moves between them): "
-            f"use a duration of at least {math.ceil(needed / rate_hz)} s")
+            f"use a duration of at least {math.ceil(needed / rate_hz)} s"
+        )
     prim_frames = _split_frames(n_contact, contact_shares(obj))
     strokes: list[tuple[int, int, StrokeFn]] = []  # (primitive index, frames, generator)
     for pi, plan in enumerate(plans):
@@ -578,8 +646,11 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
 
     center = obj.center
     up = np.array([0.0, 0.0, 1.0])
-    rest = (np.asarray(ex.rest_position, dtype=float) if ex.rest_position is not None
-            else center + np.array([-0.20, -0.08, 0.12]))
+    rest = (
+        np.asarray(ex.rest_position, dtype=float)
+        if ex.rest_position is not None
+        else center + np.array([-0.20, -0.08, 0.12])
+    )
     rest_skin = {INDEX: rest + 0.02 * up, THUMB: rest - 0.02 * up}
 
     skin = {f: np.full((n_frames, 3), np.nan) for f in FINGERS}
@@ -594,8 +665,7 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
     frame = n_app
     hint = rest_skin[INDEX]
     for si, (pi, k, fn) in enumerate(strokes):
-        nxt = (obj.primitives[strokes[si + 1][0]].center_point if si + 1 < len(strokes)
-               else rest)
+        nxt = obj.primitives[strokes[si + 1][0]].center_point if si + 1 < len(strokes) else rest
         idx_tr, thb_tr = fn(k, rate_hz, rng_path, hint, nxt, si == 0, ex.speed)
         sl = slice(frame, frame + k)
         for f, tr in ((INDEX, idx_tr), (THUMB, thb_tr)):
@@ -619,8 +689,17 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
             prim_of[f][sub] = np.argmin(np.abs(obj.distances(moved)), axis=1)
         rot[f][on] = sensor_rotation(normal[f][on], forward[f][on])
 
-    def air(f: int, a: int, b: int, waypoints: list[np.ndarray], fractions: list[float],
-            R0: np.ndarray, R1: np.ndarray, tau: np.ndarray, kind: int) -> None:
+    def air(
+        f: int,
+        a: int,
+        b: int,
+        waypoints: list[np.ndarray],
+        fractions: list[float],
+        R0: np.ndarray,
+        R1: np.ndarray,
+        tau: np.ndarray,
+        kind: int,
+    ) -> None:
         frames = np.arange(a, b + 1)
         skin[f][frames] = _polyline(waypoints, fractions, tau)
         s = _min_jerk(tau)
@@ -632,22 +711,47 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
         # Approach: from rest, pad facing the object, to 3 cm off the first contact, then onto it.
         p1, n1, R1 = skin[f][first_c], normal[f][first_c], rot[f][first_c]
         R_rest = sensor_rotation((rest_skin[f] - center)[None, :], up[None, :])[0]
-        air(f, 0, n_app - 1, [rest_skin[f], p1 + _PRE_CONTACT_M * n1, p1], [0.75, 0.25],
-            R_rest, R1, np.arange(n_app) / n_app, APPROACH)
+        air(
+            f,
+            0,
+            n_app - 1,
+            [rest_skin[f], p1 + _PRE_CONTACT_M * n1, p1],
+            [0.75, 0.25],
+            R_rest,
+            R1,
+            np.arange(n_app) / n_app,
+            APPROACH,
+        )
         # Transitions: lift, move over, put down.
         for (_, _, e0), (_, s1, _) in zip(spans[:-1], spans[1:], strict=True):
             p0, q0 = skin[f][e0], normal[f][e0]
             p1, q1 = skin[f][s1], normal[f][s1]
             k = s1 - e0 - 1
-            air(f, e0 + 1, s1 - 1, [p0, p0 + _TRANSITION_LIFT_M * q0,
-                                     p1 + _TRANSITION_LIFT_M * q1, p1],
-                [0.25, 0.5, 0.25], rot[f][e0], rot[f][s1], np.arange(1, k + 1) / (k + 1),
-                TRANSITION)
+            air(
+                f,
+                e0 + 1,
+                s1 - 1,
+                [p0, p0 + _TRANSITION_LIFT_M * q0, p1 + _TRANSITION_LIFT_M * q1, p1],
+                [0.25, 0.5, 0.25],
+                rot[f][e0],
+                rot[f][s1],
+                np.arange(1, k + 1) / (k + 1),
+                TRANSITION,
+            )
         # Retreat: off the surface, back to rest.
         pL, nL = skin[f][last_c], normal[f][last_c]
         R_rest = sensor_rotation((rest_skin[f] - center)[None, :], up[None, :])[0]
-        air(f, last_c + 1, n_frames - 1, [pL, pL + _PRE_CONTACT_M * nL, rest_skin[f]],
-            [0.3, 0.7], rot[f][last_c], R_rest, np.arange(1, n_ret + 1) / n_ret, RETREAT)
+        air(
+            f,
+            last_c + 1,
+            n_frames - 1,
+            [pL, pL + _PRE_CONTACT_M * nL, rest_skin[f]],
+            [0.3, 0.7],
+            rot[f][last_c],
+            R_rest,
+            np.arange(1, n_ret + 1) / n_ret,
+            RETREAT,
+        )
 
     # Lift-offs: one finger leaves the surface along its normal and comes back.
     liftoffs = []
@@ -665,7 +769,7 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
             _, s0, e0 = spans[si]
             a = int(rng_lift.integers(s0 + margin, e0 - margin - L + 2))
             b = a + L - 1
-            if taken[max(a - margin, 0): b + margin + 1].any():
+            if taken[max(a - margin, 0) : b + margin + 1].any():
                 continue
             f = THUMB if rng_lift.random() < 0.5 else INDEX
             height = float(rng_lift.uniform(*ex.liftoff_height))
@@ -674,7 +778,7 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
             skin[f][frames] += height * bump[:, None] * normal[f][frames]
             phase[f][frames] = LIFTOFF
             prim_of[f][frames] = -1
-            taken[a: b + 1] = True
+            taken[a : b + 1] = True
             liftoffs.append((f, a, b))
             break
 
@@ -707,26 +811,66 @@ def simulate_exploration(obj: SimObject, duration_s: float = 60.0, rate_hz: floa
     world2tracker = invert_transform(obj.tracker2world)
     pos_tracker = (sensor_all + err) @ world2tracker[:3, :3].T + world2tracker[:3, 3]
     euler = Rotation.from_matrix(world2tracker[:3, :3] @ rot_noisy).as_euler("ZYX", degrees=True)
-    recording = TrackerRecording(station=station, position=pos_tracker, euler_deg=euler,
-                                 time=time, frame=frame_no)
+    recording = TrackerRecording(
+        station=station, position=pos_tracker, euler_deg=euler, time=time, frame=frame_no
+    )
 
     dist = obj.sdf(skin_all)
     outlier = (dist > OUTLIER_THRESHOLD_M) & (phase_all != CONTACT)
 
-    truth = _truth(obj, duration_s, rate_hz, sensor_offset_m, seed, noise, n_frames,
-                   spans, liftoffs, n_app, n_ret, station, frame_no, phase_all, prim_all,
-                   outlier)
-    return Simulation(obj=obj, recording=recording, truth=truth, skin=skin_all,
-                      sensor=sensor_all, sensor2world=rot_all, phase=phase_all,
-                      primitive=prim_all, outlier=outlier, speed=speed_all,
-                      position_std=std, position_error=err, noise=noise)
+    truth = _truth(
+        obj,
+        duration_s,
+        rate_hz,
+        sensor_offset_m,
+        seed,
+        noise,
+        n_frames,
+        spans,
+        liftoffs,
+        n_app,
+        n_ret,
+        station,
+        frame_no,
+        phase_all,
+        prim_all,
+        outlier,
+    )
+    return Simulation(
+        obj=obj,
+        recording=recording,
+        truth=truth,
+        skin=skin_all,
+        sensor=sensor_all,
+        sensor2world=rot_all,
+        phase=phase_all,
+        primitive=prim_all,
+        outlier=outlier,
+        speed=speed_all,
+        position_std=std,
+        position_error=err,
+        noise=noise,
+    )
 
 
-def _truth(obj: SimObject, duration_s: float, rate_hz: float, d: float, seed: int,
-           noise: TrackerNoise, n_frames: int, spans: list[tuple[int, int, int]],
-           liftoffs: list[tuple[int, int, int]], n_app: int, n_ret: int,
-           station: np.ndarray, frame_no: np.ndarray, phase: np.ndarray, prim: np.ndarray,
-           outlier: np.ndarray) -> dict[str, Any]:
+def _truth(
+    obj: SimObject,
+    duration_s: float,
+    rate_hz: float,
+    d: float,
+    seed: int,
+    noise: TrackerNoise,
+    n_frames: int,
+    spans: list[tuple[int, int, int]],
+    liftoffs: list[tuple[int, int, int]],
+    n_app: int,
+    n_ret: int,
+    station: np.ndarray,
+    frame_no: np.ndarray,
+    phase: np.ndarray,
+    prim: np.ndarray,
+    outlier: np.ndarray,
+) -> dict[str, Any]:
     def t(k: int) -> float:
         return _r(k / rate_hz)
 
@@ -735,30 +879,77 @@ def _truth(obj: SimObject, duration_s: float, rate_hz: float, d: float, seed: in
         entry = p.truth()
         entry["n_samples"] = int(np.sum(prim == i))
         primitives.append(entry)
-    phases = [{"kind": "approach", "start_frame": 0, "end_frame": n_app - 1,
-               "start_s": 0.0, "end_s": t(n_app - 1), "stations": [THUMB, INDEX]}]
+    phases = [
+        {
+            "kind": "approach",
+            "start_frame": 0,
+            "end_frame": n_app - 1,
+            "start_s": 0.0,
+            "end_s": t(n_app - 1),
+            "stations": [THUMB, INDEX],
+        }
+    ]
     for k, (pi, a, b) in enumerate(spans):
         if k > 0:
             pa = spans[k - 1][2] + 1
-            phases.append({"kind": "transition", "start_frame": pa, "end_frame": a - 1,
-                           "start_s": t(pa), "end_s": t(a - 1), "stations": [THUMB, INDEX]})
-        phases.append({"kind": "contact", "primitive": obj.primitives[pi].name,
-                       "start_frame": a, "end_frame": b, "start_s": t(a), "end_s": t(b),
-                       "stations": [THUMB, INDEX]})
-    phases.append({"kind": "retreat", "start_frame": n_frames - n_ret,
-                   "end_frame": n_frames - 1, "start_s": t(n_frames - n_ret),
-                   "end_s": t(n_frames - 1), "stations": [THUMB, INDEX]})
+            phases.append(
+                {
+                    "kind": "transition",
+                    "start_frame": pa,
+                    "end_frame": a - 1,
+                    "start_s": t(pa),
+                    "end_s": t(a - 1),
+                    "stations": [THUMB, INDEX],
+                }
+            )
+        phases.append(
+            {
+                "kind": "contact",
+                "primitive": obj.primitives[pi].name,
+                "start_frame": a,
+                "end_frame": b,
+                "start_s": t(a),
+                "end_s": t(b),
+                "stations": [THUMB, INDEX],
+            }
+        )
+    phases.append(
+        {
+            "kind": "retreat",
+            "start_frame": n_frames - n_ret,
+            "end_frame": n_frames - 1,
+            "start_s": t(n_frames - n_ret),
+            "end_s": t(n_frames - 1),
+            "stations": [THUMB, INDEX],
+        }
+    )
     for f, a, b in sorted(liftoffs, key=lambda x: x[1]):
-        phases.append({"kind": "liftoff", "start_frame": a, "end_frame": b, "start_s": t(a),
-                       "end_s": t(b), "stations": [f]})
+        phases.append(
+            {
+                "kind": "liftoff",
+                "start_frame": a,
+                "end_frame": b,
+                "start_s": t(a),
+                "end_s": t(b),
+                "stations": [f],
+            }
+        )
     intervals = []
     for f in (THUMB, INDEX):
         m = station == f
         frames, out, ph = frame_no[m], outlier[m], phase[m]
         for a, b in _runs(out):
-            intervals.append({"station": f, "finger": FINGERS[f], "kind": PHASE_NAMES[ph[a]],
-                              "start_frame": int(frames[a]), "end_frame": int(frames[b]),
-                              "start_s": t(int(frames[a])), "end_s": t(int(frames[b]))})
+            intervals.append(
+                {
+                    "station": f,
+                    "finger": FINGERS[f],
+                    "kind": PHASE_NAMES[ph[a]],
+                    "start_frame": int(frames[a]),
+                    "end_frame": int(frames[b]),
+                    "start_s": t(int(frames[a])),
+                    "end_s": t(int(frames[b])),
+                }
+            )
     intervals.sort(key=lambda x: (x["start_frame"], x["station"]))
     return {
         "object": obj.name,
@@ -772,11 +963,13 @@ def _truth(obj: SimObject, duration_s: float, rate_hz: float, d: float, seed: in
         "n_samples": int(station.shape[0]),
         "stations": {str(THUMB): FINGERS[THUMB], str(INDEX): FINGERS[INDEX]},
         "tracker2world": _r(obj.tracker2world),
-        "noise": {"model": "3-D RMS = sqrt(floor_rms_m^2 + (rms_per_speed_s * speed)^2); "
-                           "per axis = RMS / sqrt(3)",
-                  "floor_rms_m": _r(noise.floor_rms_m),
-                  "rms_per_speed_s": _r(noise.rms_per_speed_s),
-                  "orientation_std_deg": _r(noise.orientation_std_deg)},
+        "noise": {
+            "model": "3-D RMS = sqrt(floor_rms_m^2 + (rms_per_speed_s * speed)^2); "
+            "per axis = RMS / sqrt(3)",
+            "floor_rms_m": _r(noise.floor_rms_m),
+            "rms_per_speed_s": _r(noise.rms_per_speed_s),
+            "orientation_std_deg": _r(noise.orientation_std_deg),
+        },
         "primitives": primitives,
         "outlier_threshold_m": OUTLIER_THRESHOLD_M,
         "n_outlier_samples": int(outlier.sum()),

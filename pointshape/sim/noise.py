@@ -49,8 +49,11 @@ def _check_speed(speed: np.typing.ArrayLike) -> np.ndarray:
     return v
 
 
-def tracker_error_rms(speed: np.typing.ArrayLike, floor_rms_m: float = FLOOR_RMS_M,
-                      rms_per_speed_s: float = RMS_PER_SPEED_S) -> np.ndarray:
+def tracker_error_rms(
+    speed: np.typing.ArrayLike,
+    floor_rms_m: float = FLOOR_RMS_M,
+    rms_per_speed_s: float = RMS_PER_SPEED_S,
+) -> np.ndarray:
     """3-D RMS position error (m) of a sensor moving at ``speed`` (m/s).
 
     Parameters
@@ -69,13 +72,18 @@ def tracker_error_rms(speed: np.typing.ArrayLike, floor_rms_m: float = FLOOR_RMS
     """
     v = _check_speed(speed)
     if floor_rms_m < 0 or rms_per_speed_s < 0:
-        raise InputError(f"Expected non-negative noise parameters, got floor_rms_m={floor_rms_m},"
-                         f" rms_per_speed_s={rms_per_speed_s}")
+        raise InputError(
+            f"Expected non-negative noise parameters, got floor_rms_m={floor_rms_m},"
+            f" rms_per_speed_s={rms_per_speed_s}"
+        )
     return np.sqrt(floor_rms_m**2 + (rms_per_speed_s * v) ** 2)
 
 
-def tracker_error_std(speed: np.typing.ArrayLike, floor_rms_m: float = FLOOR_RMS_M,
-                      rms_per_speed_s: float = RMS_PER_SPEED_S) -> np.ndarray:
+def tracker_error_std(
+    speed: np.typing.ArrayLike,
+    floor_rms_m: float = FLOOR_RMS_M,
+    rms_per_speed_s: float = RMS_PER_SPEED_S,
+) -> np.ndarray:
     """Per-axis standard deviation (m) of the position error: ``tracker_error_rms / sqrt(3)``."""
     return tracker_error_rms(speed, floor_rms_m, rms_per_speed_s) / math.sqrt(3.0)
 
@@ -119,8 +127,7 @@ class TrackerNoise:
         """Per-axis position error standard deviation (m) at each speed (m/s)."""
         return tracker_error_std(speed, self.floor_rms_m, self.rms_per_speed_s)
 
-    def sample_positions(self, speed: np.typing.ArrayLike,
-                         rng: np.random.Generator) -> np.ndarray:
+    def sample_positions(self, speed: np.typing.ArrayLike, rng: np.random.Generator) -> np.ndarray:
         """Position errors, shape (n, 3), for sensors moving at ``speed`` (shape (n,), m/s)."""
         sigma = self.std(speed)
         return rng.normal(size=(sigma.shape[0], 3)) * sigma[:, None]

@@ -36,7 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from pointshape.errors import ConfigError, InputError
 from pointshape.frames import check_transform, matrix_from_euler_zyx
-from pointshape.pipeline.yamlio import Lines, format_validation_error, line_of, load_mapping
+from pointshape.io.yamlio import Lines, format_validation_error, line_of, load_mapping
 
 #: Largest length accepted in an object file (metres): objects are hand-held, so a
 #: bigger number is almost certainly centimetres or millimetres by mistake.
@@ -83,8 +83,9 @@ def _sdf_convex_polygon_2d(q: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     return np.where(inside, -d, d)
 
 
-def _sdf_box(points: np.ndarray, center: np.ndarray, rotation: np.ndarray,
-             size: np.ndarray) -> np.ndarray:
+def _sdf_box(
+    points: np.ndarray, center: np.ndarray, rotation: np.ndarray, size: np.ndarray
+) -> np.ndarray:
     q = np.abs((points - center) @ rotation) - size / 2.0
     outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
     return outside + np.minimum(q.max(axis=1), 0.0)
@@ -175,8 +176,10 @@ class _Revolved(Primitive):
         radial = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
         r = self.radius_at(s)
         points = self.center + s[:, None] * self.axis + r[:, None] * radial
-        slope = (self.radius_at(np.array([0.5 * self.height]))[0]
-                 - self.radius_at(np.array([-0.5 * self.height]))[0]) / self.height
+        slope = (
+            self.radius_at(np.array([0.5 * self.height]))[0]
+            - self.radius_at(np.array([-0.5 * self.height]))[0]
+        ) / self.height
         normals = (radial - slope * self.axis) / math.sqrt(1.0 + slope * slope)
         return points, normals
 
@@ -215,9 +218,15 @@ class Cylinder(_Revolved):
         return 2.0 * math.pi * self.radius * self.height * (hi - lo)
 
     def truth(self) -> dict[str, Any]:
-        return {"type": "cylinder", "name": self.name, "center": _r(self.center),
-                "axis": _r(self.axis), "radius": _r(self.radius), "height": _r(self.height),
-                "retrievable": self.retrievable}
+        return {
+            "type": "cylinder",
+            "name": self.name,
+            "center": _r(self.center),
+            "axis": _r(self.axis),
+            "radius": _r(self.radius),
+            "height": _r(self.height),
+            "retrievable": self.retrievable,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,10 +248,16 @@ class Frustum(_Revolved):
         return math.pi * (self.radius_bottom + self.radius_top) * slant * (hi - lo)
 
     def truth(self) -> dict[str, Any]:
-        return {"type": "frustum", "name": self.name, "center": _r(self.center),
-                "axis": _r(self.axis), "radius_bottom": _r(self.radius_bottom),
-                "radius_top": _r(self.radius_top), "height": _r(self.height),
-                "retrievable": self.retrievable}
+        return {
+            "type": "frustum",
+            "name": self.name,
+            "center": _r(self.center),
+            "axis": _r(self.axis),
+            "radius_bottom": _r(self.radius_bottom),
+            "radius_top": _r(self.radius_top),
+            "height": _r(self.height),
+            "retrievable": self.retrievable,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,8 +276,10 @@ class Sphere(Primitive):
         e1, e2 = perpendicular_basis(self.axis)
         theta = np.asarray(theta, dtype=np.float64)
         phi = np.asarray(phi, dtype=np.float64)
-        n = (np.sin(phi)[:, None] * (np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2)
-             + np.cos(phi)[:, None] * self.axis)
+        n = (
+            np.sin(phi)[:, None] * (np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2)
+            + np.cos(phi)[:, None] * self.axis
+        )
         return self.center + self.radius * n, n
 
     def angle_of(self, point: np.ndarray) -> tuple[float, float]:
@@ -280,8 +297,13 @@ class Sphere(Primitive):
         return 2.0 * math.pi * self.radius**2 * (math.cos(lo) - math.cos(hi))
 
     def truth(self) -> dict[str, Any]:
-        return {"type": "sphere", "name": self.name, "center": _r(self.center),
-                "radius": _r(self.radius), "retrievable": self.retrievable}
+        return {
+            "type": "sphere",
+            "name": self.name,
+            "center": _r(self.center),
+            "radius": _r(self.radius),
+            "retrievable": self.retrievable,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -340,10 +362,17 @@ class TorusSegment(Primitive):
         return 2.0 * math.pi * self.minor_radius * self.major_radius * (hi - lo)
 
     def truth(self) -> dict[str, Any]:
-        return {"type": "torus", "name": self.name, "center": _r(self.center),
-                "axis": _r(self.axis), "arc_mid": _r(self.arc_mid),
-                "major_radius": _r(self.major_radius), "minor_radius": _r(self.minor_radius),
-                "arc_deg": _r(self.arc_deg), "retrievable": self.retrievable}
+        return {
+            "type": "torus",
+            "name": self.name,
+            "center": _r(self.center),
+            "axis": _r(self.axis),
+            "arc_mid": _r(self.arc_mid),
+            "major_radius": _r(self.major_radius),
+            "minor_radius": _r(self.minor_radius),
+            "arc_deg": _r(self.arc_deg),
+            "retrievable": self.retrievable,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -364,23 +393,33 @@ class Box(Primitive):
         i, j = [m for m in range(3) if m != k]
         return float(self.size[i] * self.size[j])
 
-    def face(self, k: int, sign: float, u: np.ndarray, v: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray]:
+    def face(
+        self, k: int, sign: float, u: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Points and outward normals on the face ``sign * axis k`` at in-face offsets (m)."""
         i, j = [m for m in range(3) if m != k]
         R = self.rotation
         n = sign * R[:, k]
-        points = (self.center + sign * self.size[k] / 2.0 * R[:, k]
-                  + np.asarray(u)[:, None] * R[:, i] + np.asarray(v)[:, None] * R[:, j])
+        points = (
+            self.center
+            + sign * self.size[k] / 2.0 * R[:, k]
+            + np.asarray(u)[:, None] * R[:, i]
+            + np.asarray(v)[:, None] * R[:, j]
+        )
         return points, np.broadcast_to(n, points.shape).copy()
 
     def area(self) -> float:
         return 2.0 * sum(self.face_area(k) for k in range(3))
 
     def truth(self) -> dict[str, Any]:
-        return {"type": "box", "name": self.name, "center": _r(self.center),
-                "rotation": _r(self.rotation), "size": _r(self.size),
-                "retrievable": self.retrievable}
+        return {
+            "type": "box",
+            "name": self.name,
+            "center": _r(self.center),
+            "rotation": _r(self.rotation),
+            "size": _r(self.size),
+            "retrievable": self.retrievable,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -423,11 +462,16 @@ class Plane(Primitive):
         return 2.0 * self.extent[0] * self.extent[1] + self.rim_area()
 
     def truth(self) -> dict[str, Any]:
-        return {"type": "plane", "name": self.name, "center": _r(self.center),
-                "normal": _r(self.normal), "extent": _r(list(self.extent)),
-                "thickness": _r(self.thickness), "extent_axes": _r([self.axis_u,
-                                                                     self.rotation[:, 1]]),
-                "retrievable": self.retrievable}
+        return {
+            "type": "plane",
+            "name": self.name,
+            "center": _r(self.center),
+            "normal": _r(self.normal),
+            "extent": _r(list(self.extent)),
+            "thickness": _r(self.thickness),
+            "extent_axes": _r([self.axis_u, self.rotation[:, 1]]),
+            "retrievable": self.retrievable,
+        }
 
 
 # --------------------------------------------------------------------------- the YAML schema
@@ -687,44 +731,78 @@ def _build_primitive(cfg: Any, object2world: np.ndarray) -> Primitive:
     retrievable = cfg.retrievable if cfg.retrievable is not None else cfg.type in RETRIEVABLE_TYPES
     common = (cfg.name, retrievable, cfg.share)
     if cfg.type == "cylinder":
-        return Cylinder(*common, center=point(cfg.center), axis=direction(cfg.axis),
-                        height=cfg.height, explore_range=tuple(cfg.explore_range),
-                        radius=cfg.radius)
+        return Cylinder(
+            *common,
+            center=point(cfg.center),
+            axis=direction(cfg.axis),
+            height=cfg.height,
+            explore_range=tuple(cfg.explore_range),
+            radius=cfg.radius,
+        )
     if cfg.type == "frustum":
-        return Frustum(*common, center=point(cfg.center), axis=direction(cfg.axis),
-                       height=cfg.height, explore_range=tuple(cfg.explore_range),
-                       radius_bottom=cfg.radius_bottom, radius_top=cfg.radius_top)
+        return Frustum(
+            *common,
+            center=point(cfg.center),
+            axis=direction(cfg.axis),
+            height=cfg.height,
+            explore_range=tuple(cfg.explore_range),
+            radius_bottom=cfg.radius_bottom,
+            radius_top=cfg.radius_top,
+        )
     if cfg.type == "sphere":
-        return Sphere(*common, center=point(cfg.center), radius=cfg.radius,
-                      axis=direction(cfg.axis), polar_range_deg=tuple(cfg.polar_range_deg))
+        return Sphere(
+            *common,
+            center=point(cfg.center),
+            radius=cfg.radius,
+            axis=direction(cfg.axis),
+            polar_range_deg=tuple(cfg.polar_range_deg),
+        )
     if cfg.type == "torus":
-        return TorusSegment(*common, center=point(cfg.center), axis=direction(cfg.axis),
-                            arc_mid=direction(cfg.arc_mid), major_radius=cfg.major_radius,
-                            minor_radius=cfg.minor_radius, arc_deg=cfg.arc_deg,
-                            arc_margin_deg=cfg.arc_margin_deg)
+        return TorusSegment(
+            *common,
+            center=point(cfg.center),
+            axis=direction(cfg.axis),
+            arc_mid=direction(cfg.arc_mid),
+            major_radius=cfg.major_radius,
+            minor_radius=cfg.minor_radius,
+            arc_deg=cfg.arc_deg,
+            arc_margin_deg=cfg.arc_margin_deg,
+        )
     if cfg.type == "box":
         Rb = R @ matrix_from_euler_zyx(cfg.euler_zyx_deg, degrees=True)
-        return Box(*common, center=point(cfg.center), rotation=Rb,
-                   size=np.asarray(cfg.size, dtype=np.float64))
+        return Box(
+            *common,
+            center=point(cfg.center),
+            rotation=Rb,
+            size=np.asarray(cfg.size, dtype=np.float64),
+        )
     if cfg.type == "plane":
         n = _unit(cfg.normal)
         if cfg.axis_u is None:
             u, _ = perpendicular_basis(n)
         else:
             u = _unit(cfg.axis_u)
-        return Plane(*common, center=point(cfg.center), normal=R @ n, axis_u=R @ u,
-                     extent=tuple(cfg.extent), thickness=cfg.thickness, rim_share=cfg.rim_share)
+        return Plane(
+            *common,
+            center=point(cfg.center),
+            normal=R @ n,
+            axis_u=R @ u,
+            extent=tuple(cfg.extent),
+            thickness=cfg.thickness,
+            rim_share=cfg.rim_share,
+        )
     raise ConfigError(f"unknown primitive type {cfg.type!r}")  # unreachable: pydantic checks it
 
 
-def object_from_mapping(data: Any, source: str = "<memory>", lines: Lines | None = None
-                        ) -> SimObject:
+def object_from_mapping(
+    data: Any, source: str = "<memory>", lines: Lines | None = None
+) -> SimObject:
     """Validate an object description (the parsed YAML) and build the :class:`SimObject`.
 
     Parameters
     ----------
     data : dict
-        The document, as :func:`pointshape.pipeline.yamlio.load_mapping` returns it.
+        The document, as :func:`pointshape.io.yamlio.load_mapping` returns it.
     source : str
         File name used in error messages.
     lines : dict, optional
@@ -737,8 +815,9 @@ def object_from_mapping(data: Any, source: str = "<memory>", lines: Lines | None
     """
     lines = lines or {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}:1: expected a mapping of keys to values, "
-                          f"got {type(data).__name__}")
+        raise ConfigError(
+            f"{source}:1: expected a mapping of keys to values, got {type(data).__name__}"
+        )
     try:
         cfg = ObjectConfig.model_validate(data)
     except ValidationError as exc:
@@ -752,20 +831,27 @@ def object_from_mapping(data: Any, source: str = "<memory>", lines: Lines | None
     names = [p.name for p in cfg.primitives]
     for i, name in enumerate(names):
         if name in names[:i]:
-            problems.append(f"{where('primitives', i, 'name')}: primitives.{i}.name: "
-                            f"duplicate primitive name {name!r}")
+            problems.append(
+                f"{where('primitives', i, 'name')}: primitives.{i}.name: "
+                f"duplicate primitive name {name!r}"
+            )
     explicit = sum(p.share for p in cfg.primitives if p.share is not None)
     if explicit >= 1.0:
-        problems.append(f"{where('primitives')}: primitives: the explicit shares add up to "
-                        f"{explicit:g}; expected less than 1")
+        problems.append(
+            f"{where('primitives')}: primitives: the explicit shares add up to "
+            f"{explicit:g}; expected less than 1"
+        )
     if cfg.exploration.order is not None:
         for i, name in enumerate(cfg.exploration.order):
             if name not in names:
-                problems.append(f"{where('exploration', 'order', i)}: exploration.order.{i}: "
-                                f"no primitive named {name!r} (primitives: {', '.join(names)})")
+                problems.append(
+                    f"{where('exploration', 'order', i)}: exploration.order.{i}: "
+                    f"no primitive named {name!r} (primitives: {', '.join(names)})"
+                )
         if sorted(cfg.exploration.order) != sorted(set(cfg.exploration.order)):
-            problems.append(f"{where('exploration', 'order')}: exploration.order: "
-                            "a primitive is listed twice")
+            problems.append(
+                f"{where('exploration', 'order')}: exploration.order: a primitive is listed twice"
+            )
     tracker2world = np.eye(4)
     if cfg.tracker2world is not None:
         try:
@@ -783,10 +869,12 @@ def object_from_mapping(data: Any, source: str = "<memory>", lines: Lines | None
     if cfg.exploration.order is not None:
         by_name = {p.name: p for p in prims}
         prims = [by_name[n] for n in cfg.exploration.order] + [
-            p for p in prims if p.name not in cfg.exploration.order]
+            p for p in prims if p.name not in cfg.exploration.order
+        ]
     src = None if source.startswith("<") else Path(source)
-    return SimObject(cfg.name, prims, tracker2world, cfg.exploration, cfg.noise, src,
-                     cfg.description)
+    return SimObject(
+        cfg.name, prims, tracker2world, cfg.exploration, cfg.noise, src, cfg.description
+    )
 
 
 def load_object(path: str | Path) -> SimObject:
@@ -818,5 +906,7 @@ def resolve_object(name_or_path: str | Path) -> Path:
         if cand.exists():
             return cand
     known = sorted(f.stem for f in d.glob("*.yaml")) if d is not None else []
-    raise ConfigError(f"{name_or_path}: no such object file"
-                      + (f"; known objects: {', '.join(known)}" if known else ""))
+    raise ConfigError(
+        f"{name_or_path}: no such object file"
+        + (f"; known objects: {', '.join(known)}" if known else "")
+    )

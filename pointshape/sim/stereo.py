@@ -139,8 +139,9 @@ class VirtualRig:
         from pointshape.render import PinholeCamera
 
         w, h = self.image_size
-        return [PinholeCamera(self.K, self.world2camera(s), w, h, near, far)
-                for s in ("left", "right")]
+        return [
+            PinholeCamera(self.K, self.world2camera(s), w, h, near, far) for s in ("left", "right")
+        ]
 
     def to_dict(self, tracker2world: np.ndarray | None = None) -> dict[str, Any]:
         """The rig JSON: ``image_size``, ``K_left``, ``dist_left``, ``K_right``, ``dist_right``,
@@ -151,9 +152,12 @@ class VirtualRig:
         fix = self.fixation_distance_m
         out: dict[str, Any] = {
             "image_size": [int(self.image_size[0]), int(self.image_size[1])],
-            "K_left": self.K.tolist(), "dist_left": [0.0] * 5,
-            "K_right": self.K.tolist(), "dist_right": [0.0] * 5,
-            "R": A[:3, :3].tolist(), "T": A[:3, 3].tolist(),
+            "K_left": self.K.tolist(),
+            "dist_left": [0.0] * 5,
+            "K_right": self.K.tolist(),
+            "dist_right": [0.0] * 5,
+            "R": A[:3, :3].tolist(),
+            "T": A[:3, 3].tolist(),
             "baseline_m": self.baseline_m,
             "vergence_deg": self.vergence_deg,
             "fixation_distance_m": None if math.isinf(fix) else fix,
@@ -168,12 +172,18 @@ class VirtualRig:
         return out
 
 
-def make_rig(image_size: Sequence[int] = (640, 480), fx: float = 800.0, fy: float | None = None,
-             cx: float | None = None, cy: float | None = None, baseline_m: float = 0.10,
-             vergence_deg: float | Literal["fixate"] = 0.0,
-             position: Sequence[float] = (0.40, -0.72, 0.33),
-             look_at: Sequence[float] = (0.40, 0.0, 0.15),
-             up: Sequence[float] = (0.0, 0.0, 1.0)) -> VirtualRig:
+def make_rig(
+    image_size: Sequence[int] = (640, 480),
+    fx: float = 800.0,
+    fy: float | None = None,
+    cx: float | None = None,
+    cy: float | None = None,
+    baseline_m: float = 0.10,
+    vergence_deg: float | Literal["fixate"] = 0.0,
+    position: Sequence[float] = (0.40, -0.72, 0.33),
+    look_at: Sequence[float] = (0.40, 0.0, 0.15),
+    up: Sequence[float] = (0.0, 0.0, 1.0),
+) -> VirtualRig:
     """Build a virtual stereo head.
 
     Parameters
@@ -256,8 +266,9 @@ def horopter_mask(depth: np.ndarray, rig: VirtualRig) -> np.ndarray:
 # ------------------------------------------------------------------------------ geometry
 
 
-def noise_texture(height: int, width: int, cell_px: float, rng: np.random.Generator,
-                  octaves: int = 2) -> np.ndarray:
+def noise_texture(
+    height: int, width: int, cell_px: float, rng: np.random.Generator, octaves: int = 2
+) -> np.ndarray:
     """Multi-octave value noise (bicubic-interpolated random grids), contrast-stretched.
 
     Written here because no library at hand makes seeded procedural textures; the
@@ -284,8 +295,14 @@ def noise_texture(height: int, width: int, cell_px: float, rng: np.random.Genera
     return np.clip((acc - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
 
 
-def _colour_texture(height: int, width: int, cell_px: float, base: Sequence[float],
-                    contrast: float, rng: np.random.Generator) -> np.ndarray:
+def _colour_texture(
+    height: int,
+    width: int,
+    cell_px: float,
+    base: Sequence[float],
+    contrast: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """A noise texture around a base colour, shape (h, w, 3) uint8."""
     n = noise_texture(height, width, cell_px, rng)
     tint = noise_texture(height, width, cell_px * 4, rng)
@@ -295,9 +312,15 @@ def _colour_texture(height: int, width: int, cell_px: float, base: Sequence[floa
     return np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def revolved_mesh(center: np.typing.ArrayLike, axis: np.typing.ArrayLike, height: float,
-                  radius_bottom: float, radius_top: float, n_around: int = 96,
-                  n_along: int = 8) -> dict[str, np.ndarray]:
+def revolved_mesh(
+    center: np.typing.ArrayLike,
+    axis: np.typing.ArrayLike,
+    height: float,
+    radius_bottom: float,
+    radius_top: float,
+    n_around: int = 96,
+    n_along: int = 8,
+) -> dict[str, np.ndarray]:
     """Lateral surface of a cylinder or cone frustum, with UVs (u around, v along the axis).
 
     Parameters
@@ -324,7 +347,7 @@ def revolved_mesh(center: np.typing.ArrayLike, axis: np.typing.ArrayLike, height
     s = (f - 0.5) * height
     r = radius_bottom + (radius_top - radius_bottom) * f
     radial = np.cos(th)[None, :, None] * e1 + np.sin(th)[None, :, None] * e2
-    verts = (np.asarray(center, float) + s[:, None, None] * a + r[:, None, None] * radial)
+    verts = np.asarray(center, float) + s[:, None, None] * a + r[:, None, None] * radial
     verts = verts.reshape(-1, 3)
     uv = np.stack(np.meshgrid(th / (2 * np.pi), f), axis=-1).reshape(-1, 2)
     i, j = np.meshgrid(np.arange(n_along), np.arange(n_around), indexing="ij")
@@ -335,16 +358,21 @@ def revolved_mesh(center: np.typing.ArrayLike, axis: np.typing.ArrayLike, height
     return {"vertices": verts, "triangles": tri, "uvs": uv[tri.ravel()]}
 
 
-def plane_mesh(origin: np.typing.ArrayLike, u_axis: np.typing.ArrayLike,
-               v_axis: np.typing.ArrayLike, size_u: float, size_v: float,
-               n: int = 8) -> dict[str, np.ndarray]:
+def plane_mesh(
+    origin: np.typing.ArrayLike,
+    u_axis: np.typing.ArrayLike,
+    v_axis: np.typing.ArrayLike,
+    size_u: float,
+    size_v: float,
+    n: int = 8,
+) -> dict[str, np.ndarray]:
     """A rectangle ``origin + a u_axis + b v_axis`` (a in [0, size_u], b in [0, size_v]),
     both windings, with UVs; ``n`` x ``n`` quads."""
     o = np.asarray(origin, float)
     eu = np.asarray(u_axis, float) / np.linalg.norm(u_axis)
     ev = np.asarray(v_axis, float) / np.linalg.norm(v_axis)
     a, b = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1), indexing="ij")
-    verts = (o + a.ravel()[:, None] * size_u * eu + b.ravel()[:, None] * size_v * ev)
+    verts = o + a.ravel()[:, None] * size_u * eu + b.ravel()[:, None] * size_v * ev
     uv = np.c_[a.ravel(), b.ravel()]
     i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     p00 = (i * (n + 1) + j).ravel()
@@ -372,8 +400,9 @@ def _disc_mesh(center: np.ndarray, axis: np.ndarray, radius: float, n: int = 48)
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(a, e1)
     th = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    verts = np.vstack([center, center + radius * (np.cos(th)[:, None] * e1
-                                                  + np.sin(th)[:, None] * e2)])
+    verts = np.vstack(
+        [center, center + radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)]
+    )
     k = np.arange(n)
     tri = np.c_[np.zeros(n, int), 1 + k, 1 + (k + 1) % n]
     return {"vertices": verts, "triangles": np.concatenate([tri, tri[:, ::-1]]).astype(np.int32)}
@@ -436,8 +465,10 @@ class PairConfig(_Model):
         if self.fixation_distance_m is not None and self.vergence_deg != 0.0:
             raise ValueError("give vergence_deg or fixation_distance_m, not both")
         if self.disparity and (self.vergence_deg != 0.0 or self.fixation_distance_m):
-            raise ValueError("disparity ground truth is written only for vergence_deg 0 "
-                             "(parallel cameras: the images are already rectified)")
+            raise ValueError(
+                "disparity ground truth is written only for vergence_deg 0 "
+                "(parallel cameras: the images are already rectified)"
+            )
         if self.vergence_deg != "fixate" and not 0 <= float(self.vergence_deg) < 90:
             raise ValueError(f"vergence_deg must be in [0, 90), got {self.vergence_deg}")
         return self
@@ -492,19 +523,20 @@ class SceneConfig(_Model):
     tracker2world: list[list[float]] | None = None
     rig: RigConfig = RigConfig()
     table: SurfaceConfig = SurfaceConfig(center=(0.40, -0.10, 0.0), size=(1.2, 0.9))
-    wall: SurfaceConfig | None = SurfaceConfig(center=(0.40, 0.35, 0.45), size=(1.6, 0.9),
-                                               color=(0.45, 0.50, 0.58), feature_m=0.012)
+    wall: SurfaceConfig | None = SurfaceConfig(
+        center=(0.40, 0.35, 0.45), size=(1.6, 0.9), color=(0.45, 0.50, 0.58), feature_m=0.012
+    )
     background: Vec3 = (1.0, 1.0, 1.0)
-    pairs: list[PairConfig] = Field(default_factory=lambda: [
-        PairConfig(name="bottle", disparity=True)])
+    pairs: list[PairConfig] = Field(
+        default_factory=lambda: [PairConfig(name="bottle", disparity=True)]
+    )
     calibration: CalibrationConfig | None = CalibrationConfig()
     #: Compression level of the PNGs (0-9).
     png_compression: int = Field(9, ge=0, le=9)
 
     @model_validator(mode="after")
     def _unique_names(self) -> SceneConfig:
-        names = [p.name for p in self.pairs] + ([self.calibration.name] if self.calibration
-                                                 else [])
+        names = [p.name for p in self.pairs] + ([self.calibration.name] if self.calibration else [])
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"pair / session names repeat: {', '.join(dup)}")
@@ -520,7 +552,7 @@ def load_scene(path: str | Path) -> tuple[SceneConfig, Path]:
     object_path : Path
         The object file it refers to (resolved).
     """
-    from pointshape.pipeline.yamlio import line_of, load_model
+    from pointshape.io.yamlio import line_of, load_model
     from pointshape.sim.objects import resolve_object
 
     path = Path(path)
@@ -537,25 +569,29 @@ def load_scene(path: str | Path) -> tuple[SceneConfig, Path]:
         try:
             check_transform(cfg.tracker2world)
         except InputError as exc:
-            raise ConfigError(f"{path}:{line_of(lines, ('tracker2world',))}: tracker2world: "
-                              f"{exc}") from None
+            raise ConfigError(
+                f"{path}:{line_of(lines, ('tracker2world',))}: tracker2world: {exc}"
+            ) from None
     return cfg, Path(obj)
 
 
 # ---------------------------------------------------------------------------- the scenes
 
 
-def _rig_for(cfg: SceneConfig, vergence: float | str,
-             fixation_distance_m: float | None = None) -> VirtualRig:
+def _rig_for(
+    cfg: SceneConfig, vergence: float | str, fixation_distance_m: float | None = None
+) -> VirtualRig:
     r = cfg.rig
     if fixation_distance_m is not None:
         vergence = math.degrees(2.0 * math.atan(r.baseline_m / 2.0 / fixation_distance_m))
-    return make_rig(r.image_size, r.fx, r.fy, r.cx, r.cy, r.baseline_m, vergence, r.position,
-                    r.look_at)
+    return make_rig(
+        r.image_size, r.fx, r.fy, r.cx, r.cy, r.baseline_m, vergence, r.position, r.look_at
+    )
 
 
-def _surface_mesh(s: SurfaceConfig, vertical: bool, rng: np.random.Generator,
-                  textured: bool) -> dict[str, Any]:
+def _surface_mesh(
+    s: SurfaceConfig, vertical: bool, rng: np.random.Generator, textured: bool
+) -> dict[str, Any]:
     c = np.asarray(s.center, float)
     su, sv = s.size
     if vertical:  # a wall facing -y: u along x, v along z
@@ -564,8 +600,12 @@ def _surface_mesh(s: SurfaceConfig, vertical: bool, rng: np.random.Generator,
     else:
         origin = c - [su / 2, sv / 2, 0.0]
         m = plane_mesh(origin, [1, 0, 0], [0, 1, 0], su, sv)
-    spec: dict[str, Any] = {"vertices": m["vertices"], "triangles": m["triangles"],
-                            "shading": "unlit", "color": s.color}
+    spec: dict[str, Any] = {
+        "vertices": m["vertices"],
+        "triangles": m["triangles"],
+        "shading": "unlit",
+        "color": s.color,
+    }
     if textured:
         texel = s.feature_m / 16.0  # 16 texels per coarsest cell: finest cells of 4 texels
         w = int(min(4096, max(16, round(su / texel))))
@@ -585,8 +625,10 @@ def object_meshes(obj, feature_m: float, rng: np.random.Generator) -> list[dict[
     revolved = [p for p in obj.primitives if isinstance(p, Cylinder | Frustum)]
     others = [p.type for p in obj.primitives if not isinstance(p, Cylinder | Frustum)]
     if others:
-        raise InputError(f"object {obj.name!r}: the stereo simulator draws cylinders and frusta "
-                         f"only; it has {', '.join(sorted(set(others)))}")
+        raise InputError(
+            f"object {obj.name!r}: the stereo simulator draws cylinders and frusta "
+            f"only; it has {', '.join(sorted(set(others)))}"
+        )
     if not revolved:
         raise InputError(f"object {obj.name!r} has no primitive to draw")
     glass = (0.16, 0.34, 0.16)
@@ -605,8 +647,15 @@ def object_meshes(obj, feature_m: float, rng: np.random.Generator) -> list[dict[
             ink = noise_texture(rows.stop - rows.start, w, 12.0, rng) > 0.62
             label[ink] = (label[ink] * 0.25).astype(np.uint8)
             tex[rows] = label
-        meshes.append({"vertices": m["vertices"], "triangles": m["triangles"], "uvs": m["uvs"],
-                       "texture": tex, "shading": "unlit"})
+        meshes.append(
+            {
+                "vertices": m["vertices"],
+                "triangles": m["triangles"],
+                "uvs": m["uvs"],
+                "texture": tex,
+                "shading": "unlit",
+            }
+        )
     top = max(revolved, key=lambda p: float((p.center + p.axis * p.height / 2) @ [0, 0, 1]))
     rt = float(top.radius_at(np.array([top.height / 2]))[0])
     cap = _disc_mesh(top.center + top.axis * top.height / 2, np.asarray(top.axis, float), rt)
@@ -614,8 +663,9 @@ def object_meshes(obj, feature_m: float, rng: np.random.Generator) -> list[dict[
     return meshes
 
 
-def calibration_positions(rig: VirtualRig, cfg: CalibrationConfig, rng: np.random.Generator,
-                          table_z: float = 0.0) -> np.ndarray:
+def calibration_positions(
+    rig: VirtualRig, cfg: CalibrationConfig, rng: np.random.Generator, table_z: float = 0.0
+) -> np.ndarray:
     """Marker centres for the calibration session, world frame, shape (n, 3).
 
     Stratified over the left image (a jittered grid of about sqrt(n) x sqrt(n) cells) and
@@ -637,8 +687,10 @@ def calibration_positions(rig: VirtualRig, cfg: CalibrationConfig, rng: np.rando
     while len(out) < n:
         tries += 1
         if tries > 200 * n:
-            raise InputError(f"could not place {n} marker positions in view and above the "
-                             f"table; widen depth_range_m or lower margin_px/min_height_m")
+            raise InputError(
+                f"could not place {n} marker positions in view and above the "
+                f"table; widen depth_range_m or lower margin_px/min_height_m"
+            )
         i, j = cells[order[k % len(cells)]]
         frac = depths[k % len(cells)] if tries <= len(cells) else rng.random()
         u = m + (j + rng.random()) / cols * (w - 1 - 2 * m)
@@ -649,8 +701,11 @@ def calibration_positions(rig: VirtualRig, cfg: CalibrationConfig, rng: np.rando
         pc = np.array([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
         pw = cam2world[:3, :3] @ pc + cam2world[:3, 3]
         ur = rig.project(pw[None], "right")[0]
-        ok = (pw[2] >= table_z + cfg.min_height_m and m <= ur[0] <= w - 1 - m
-              and m <= ur[1] <= h - 1 - m)
+        ok = (
+            pw[2] >= table_z + cfg.min_height_m
+            and m <= ur[0] <= w - 1 - m
+            and m <= ur[1] <= h - 1 - m
+        )
         if ok and all(np.linalg.norm(pw - q) > 0.04 for q in out):
             out.append(pw)
             k += 1
@@ -659,8 +714,9 @@ def calibration_positions(rig: VirtualRig, cfg: CalibrationConfig, rng: np.rando
     return np.array(out)
 
 
-def _sensor_pose(marker: np.ndarray, rig: VirtualRig, cfg: CalibrationConfig,
-                 rng: np.random.Generator) -> np.ndarray:
+def _sensor_pose(
+    marker: np.ndarray, rig: VirtualRig, cfg: CalibrationConfig, rng: np.random.Generator
+) -> np.ndarray:
     """``sensor2world`` with the tape (sensor +z) facing the head, tilted at random."""
     from scipy.spatial.transform import Rotation
 
@@ -675,8 +731,11 @@ def _sensor_pose(marker: np.ndarray, rig: VirtualRig, cfg: CalibrationConfig,
     phi = rng.uniform(0, 2 * np.pi)
     roll = rng.uniform(-np.pi, np.pi)
     tilt_axis = np.array([math.cos(phi), math.sin(phi), 0.0])
-    R = R @ Rotation.from_rotvec(tilt * tilt_axis).as_matrix() @ Rotation.from_rotvec(
-        [0.0, 0.0, roll]).as_matrix()
+    R = (
+        R
+        @ Rotation.from_rotvec(tilt * tilt_axis).as_matrix()
+        @ Rotation.from_rotvec([0.0, 0.0, roll]).as_matrix()
+    )
     S = np.eye(4)
     S[:3, :3] = R
     S[:3, 3] = marker - R @ np.asarray(cfg.marker_offset_m, float)
@@ -698,12 +757,19 @@ def _sensor_meshes(sensor2world: np.ndarray, cfg: CalibrationConfig) -> list[dic
     stem_h = max(low, 1e-3)
     stem = revolved_mesh([body_c[0], body_c[1], low / 2], [0, 0, 1], stem_h, 0.005, 0.005, 24, 1)
     return [
-        {"vertices": body["vertices"], "triangles": body["triangles"], "color": (0.07, 0.07, 0.08),
-         "shading": "unlit"},
+        {
+            "vertices": body["vertices"],
+            "triangles": body["triangles"],
+            "color": (0.07, 0.07, 0.08),
+            "shading": "unlit",
+        },
         {"vertices": tv, "triangles": tt, "color": (1.0, 1.0, 1.0), "shading": "unlit"},
-        {"vertices": stem["vertices"], "triangles": np.concatenate(
-            [stem["triangles"], stem["triangles"][:, ::-1]]), "color": (0.15, 0.15, 0.15),
-         "shading": "unlit"},
+        {
+            "vertices": stem["vertices"],
+            "triangles": np.concatenate([stem["triangles"], stem["triangles"][:, ::-1]]),
+            "color": (0.15, 0.15, 0.15),
+            "shading": "unlit",
+        },
     ]
 
 
@@ -717,8 +783,11 @@ def _noisy(rgb: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
 def _png_bytes(rgb: np.ndarray, compression: int) -> bytes:
     import cv2
 
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]),
-                           [cv2.IMWRITE_PNG_COMPRESSION, int(compression)])
+    ok, buf = cv2.imencode(
+        ".png",
+        np.ascontiguousarray(rgb[..., ::-1]),
+        [cv2.IMWRITE_PNG_COMPRESSION, int(compression)],
+    )
     if not ok:  # pragma: no cover
         raise InputError("could not encode PNG")
     return buf.tobytes()
@@ -743,8 +812,9 @@ def _csv(header: list[str], rows: list[list[Any]]) -> str:
     return buf.getvalue()
 
 
-def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str | None = None,
-                    worker=None) -> dict[str, Any]:
+def simulate_stereo(
+    scene_path: str | Path, out_dir: str | Path, *, command: str | None = None, worker=None
+) -> dict[str, Any]:
     """Render a scene file's stereo pairs and calibration session into ``out_dir``.
 
     The folder is written atomically (:func:`pointshape.io.outdir.staged_output_dir`):
@@ -781,12 +851,20 @@ def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str
 
     cfg, obj_path = load_scene(scene_path)
     obj = load_object(obj_path)
-    tracker2world = (check_transform(cfg.tracker2world) if cfg.tracker2world is not None
-                     else np.asarray(obj.tracker2world, float))
+    tracker2world = (
+        check_transform(cfg.tracker2world)
+        if cfg.tracker2world is not None
+        else np.asarray(obj.tracker2world, float)
+    )
     rng = np.random.default_rng(cfg.seed)
     files: dict[str, bytes] = {}
-    summary: dict[str, Any] = {"scene": cfg.name, "object": obj.name, "seed": cfg.seed,
-                               "pairs": {}, "calibration": None}
+    summary: dict[str, Any] = {
+        "scene": cfg.name,
+        "object": obj.name,
+        "seed": cfg.seed,
+        "pairs": {},
+        "calibration": None,
+    }
     table_z = float(cfg.table.center[2])
 
     if cfg.pairs:
@@ -797,17 +875,18 @@ def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str
     for pair in cfg.pairs:
         rig = _rig_for(cfg, pair.vergence_deg, pair.fixation_distance_m)
         (left, depth), (right, _) = render_pinhole_views(
-            rig.cameras(), meshes=scene_meshes, background=cfg.background, depth=True,
-            worker=worker)
+            rig.cameras(), meshes=scene_meshes, background=cfg.background, depth=True, worker=worker
+        )
         left, right = _noisy(left, pair.noise_std, rng), _noisy(right, pair.noise_std, rng)
         d = pair.name
         files[f"{d}/left.png"] = _png_bytes(left, cfg.png_compression)
         files[f"{d}/right.png"] = _png_bytes(right, cfg.png_compression)
         files[f"{d}/rig.json"] = _json(rig.to_dict(tracker2world)).encode()
-        info: dict[str, Any] = {"vergence_deg": rig.vergence_deg,
-                                "fixation_distance_m": rig.to_dict()["fixation_distance_m"],
-                                "depth_range_m": [float(np.min(depth)),
-                                                  float(np.max(depth[np.isfinite(depth)]))]}
+        info: dict[str, Any] = {
+            "vergence_deg": rig.vergence_deg,
+            "fixation_distance_m": rig.to_dict()["fixation_distance_m"],
+            "depth_range_m": [float(np.min(depth)), float(np.max(depth[np.isfinite(depth)]))],
+        }
         if pair.depth:
             files[f"{d}/depth.npy"] = _npy_bytes(depth.astype(np.float32))
         if pair.disparity:
@@ -819,8 +898,8 @@ def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str
         if pair.horopter_mask:
             mask = horopter_mask(depth, rig)
             files[f"{d}/horopter_mask.png"] = _png_bytes(
-                np.repeat((mask * 255).astype(np.uint8)[..., None], 3, axis=2),
-                cfg.png_compression)
+                np.repeat((mask * 255).astype(np.uint8)[..., None], 3, axis=2), cfg.png_compression
+            )
             info["horopter_fraction"] = float(mask.mean())
         summary["pairs"][d] = info
 
@@ -840,8 +919,12 @@ def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str
         for k, marker in enumerate(markers):
             s2w = _sensor_pose(marker, rig, cal, rng)
             (left, _), (right, _) = render_pinhole_views(
-                rig.cameras(), meshes=flat + _sensor_meshes(s2w, cal), background=cfg.background,
-                depth=False, worker=worker)
+                rig.cameras(),
+                meshes=flat + _sensor_meshes(s2w, cal),
+                background=cfg.background,
+                depth=False,
+                worker=worker,
+            )
             left, right = _noisy(left, cal.noise_std, rng), _noisy(right, cal.noise_std, rng)
             ln, rn = f"left_{k:03d}.png", f"right_{k:03d}.png"
             files[f"{cal.name}/{ln}"] = _png_bytes(left, cfg.png_compression)
@@ -854,36 +937,74 @@ def simulate_stereo(scene_path: str | Path, out_dir: str | Path, *, command: str
             m_trk = transform_points(world2tracker, marker[None])[0]
             ul = rig.project(marker[None], "left")[0]
             ur = rig.project(marker[None], "right")[0]
-            rows.append([k, ln, rn, *map(float, reported), *map(float, euler), *map(float, m_cam),
-                         *map(float, ul), *map(float, ur)])
+            rows.append(
+                [
+                    k,
+                    ln,
+                    rn,
+                    *map(float, reported),
+                    *map(float, euler),
+                    *map(float, m_cam),
+                    *map(float, ul),
+                    *map(float, ur),
+                ]
+            )
             pairs_rows.append([*map(float, m_trk), *map(float, m_cam)])
         files[f"{cal.name}/positions.csv"] = _csv(
-            ["index", "left_image", "right_image", "tracker_x", "tracker_y", "tracker_z",
-             "azimuth_deg", "elevation_deg", "roll_deg", "camera_x", "camera_y", "camera_z",
-             "left_u", "left_v", "right_u", "right_v"], rows).encode()
+            [
+                "index",
+                "left_image",
+                "right_image",
+                "tracker_x",
+                "tracker_y",
+                "tracker_z",
+                "azimuth_deg",
+                "elevation_deg",
+                "roll_deg",
+                "camera_x",
+                "camera_y",
+                "camera_z",
+                "left_u",
+                "left_v",
+                "right_u",
+                "right_v",
+            ],
+            rows,
+        ).encode()
         files[f"{cal.name}/pairs_truth.csv"] = _csv(
-            ["tracker_x", "tracker_y", "tracker_z", "camera_x", "camera_y", "camera_z"],
-            pairs_rows).encode()
+            ["tracker_x", "tracker_y", "tracker_z", "camera_x", "camera_y", "camera_z"], pairs_rows
+        ).encode()
         rd = rig.to_dict(tracker2world)
         files[f"{cal.name}/rig.json"] = _json(rd).encode()
-        summary["calibration"] = {"folder": cal.name, "n_positions": len(markers),
-                                  "tracker2camera": rd["tracker2camera"],
-                                  "tracker_noise_rms_m": cal.tracker_noise_rms_m}
+        summary["calibration"] = {
+            "folder": cal.name,
+            "n_positions": len(markers),
+            "tracker2camera": rd["tracker2camera"],
+            "tracker_noise_rms_m": cal.tracker_noise_rms_m,
+        }
 
     truth = {
-        "scene": cfg.name, "description": cfg.description, "seed": cfg.seed,
-        "object": {"name": obj.name, "file": cfg.object, "relative_to": str(scene_path),
-                   "primitives": [p.truth() for p in obj.primitives]},
+        "scene": cfg.name,
+        "description": cfg.description,
+        "seed": cfg.seed,
+        "object": {
+            "name": obj.name,
+            "file": cfg.object,
+            "relative_to": str(scene_path),
+            "primitives": [p.truth() for p in obj.primitives],
+        },
         "table": cfg.table.model_dump(mode="json"),
         "wall": None if cfg.wall is None else cfg.wall.model_dump(mode="json"),
         "tracker2world": tracker2world.tolist(),
         "rig": _rig_for(cfg, 0.0).to_dict(tracker2world),
-        "pairs": summary["pairs"], "calibration": summary["calibration"],
+        "pairs": summary["pairs"],
+        "calibration": summary["calibration"],
         "units": "metres, pixels (OpenCV: top-left pixel centre at (0, 0)), degrees",
     }
     files["truth.json"] = _json(truth).encode()
-    files["README.md"] = _readme(cfg, summary, command or f"pointshape simulate-stereo "
-                                 f"{scene_path} --out {out_dir}").encode()
+    files["README.md"] = _readme(
+        cfg, summary, command or f"pointshape simulate-stereo {scene_path} --out {out_dir}"
+    ).encode()
     with staged_output_dir(out_dir, [scene_path, obj_path]) as stage:
         for name, data in files.items():
             p = stage / name
@@ -921,16 +1042,28 @@ def _readme(cfg: SceneConfig, summary: dict[str, Any], command: str) -> str:
     ]
     for name, info in summary["pairs"].items():
         p = next(pp for pp in cfg.pairs if pp.name == name)
-        extra = [x for x, on in (("depth.npy (float32 metres along the left optical axis, inf = "
-                                  "nothing)", p.depth),
-                                 ("disparity.npy (float32 pixels, left image, d = fx B / Z; "
-                                  "NaN = unknown)", p.disparity),
-                                 ("horopter_mask.png (255 = in front of the horopter: the "
-                                  "camera centres subtend more than the vergence angle)",
-                                  p.horopter_mask)) if on]
-        lines.append(f"- `{name}/`: `left.png`, `right.png` (vergence {info['vergence_deg']:.3f}"
-                     f" deg, image noise std {p.noise_std:g})" + (", " if extra else "")
-                     + ", ".join(f"`{e.split(' ', 1)[0]}` {e.split(' ', 1)[1]}" for e in extra))
+        extra = [
+            x
+            for x, on in (
+                ("depth.npy (float32 metres along the left optical axis, inf = nothing)", p.depth),
+                (
+                    "disparity.npy (float32 pixels, left image, d = fx B / Z; NaN = unknown)",
+                    p.disparity,
+                ),
+                (
+                    "horopter_mask.png (255 = in front of the horopter: the "
+                    "camera centres subtend more than the vergence angle)",
+                    p.horopter_mask,
+                ),
+            )
+            if on
+        ]
+        lines.append(
+            f"- `{name}/`: `left.png`, `right.png` (vergence {info['vergence_deg']:.3f}"
+            f" deg, image noise std {p.noise_std:g})"
+            + (", " if extra else "")
+            + ", ".join(f"`{e.split(' ', 1)[0]}` {e.split(' ', 1)[1]}" for e in extra)
+        )
     if summary["calibration"] is not None:
         c = summary["calibration"]
         cal = cfg.calibration
@@ -955,8 +1088,13 @@ def _readme(cfg: SceneConfig, summary: dict[str, Any], command: str) -> str:
             f"The marker centre is the tape centre; in the sensor frame it is at "
             f"{list(cal.marker_offset_m)} m from the point the tracker reports.",
         ]
-    lines += ["", "`truth.json` holds the object's primitives (world frame), table, wall, rig "
-              "and the numbers above.", "",
-              "Licence: made by pointshape's simulator, under the project's licence "
-              "(BSD-3-Clause); no third-party data.", ""]
+    lines += [
+        "",
+        "`truth.json` holds the object's primitives (world frame), table, wall, rig "
+        "and the numbers above.",
+        "",
+        "Licence: made by pointshape's simulator, under the project's licence "
+        "(BSD-3-Clause); no third-party data.",
+        "",
+    ]
     return "\n".join(lines)

@@ -40,9 +40,19 @@ from pointshape.errors import InputError
 from pointshape.primitives.features import SHAPE_CLASSES
 
 __all__ = [
-    "BLOCK_SIZE", "PAPER_PROTOCOL", "SHAPE_CLASSES", "RandomShapes", "ShapeBatch", "ShapeProtocol",
-    "SyntheticShape", "random_batch", "random_shape", "rms_radius", "sample_cylinder",
-    "sample_rectangle", "sample_sphere",
+    "BLOCK_SIZE",
+    "PAPER_PROTOCOL",
+    "SHAPE_CLASSES",
+    "RandomShapes",
+    "ShapeBatch",
+    "ShapeProtocol",
+    "SyntheticShape",
+    "random_batch",
+    "random_shape",
+    "rms_radius",
+    "sample_cylinder",
+    "sample_rectangle",
+    "sample_sphere",
 ]
 
 
@@ -191,9 +201,15 @@ def rms_radius(label, size, aspect):
     """
     label = np.asarray(label)
     size, aspect = np.asarray(size, dtype=float), np.asarray(aspect, dtype=float)
-    return np.where(label == 0, size,
-                    np.where(label == 1, size * np.sqrt(1.0 + aspect**2 / 3.0),
-                             size * np.sqrt((1.0 + aspect**2) / 12.0)))
+    return np.where(
+        label == 0,
+        size,
+        np.where(
+            label == 1,
+            size * np.sqrt(1.0 + aspect**2 / 3.0),
+            size * np.sqrt((1.0 + aspect**2) / 12.0),
+        ),
+    )
 
 
 def _log_uniform(rng: np.random.Generator, lo: float, hi: float, n: int) -> np.ndarray:
@@ -248,8 +264,13 @@ class ShapeBatch:
         """Shape ``j`` of the batch, in the world frame."""
         lab = int(self.labels[j])
         return SyntheticShape(
-            self.world_points(j), lab, SHAPE_CLASSES[lab], float(self.aspect[j]),
-            float(self.size[j]), float(self.noise_std[j]), self.rotation[j].copy(),
+            self.world_points(j),
+            lab,
+            SHAPE_CLASSES[lab],
+            float(self.aspect[j]),
+            float(self.size[j]),
+            float(self.noise_std[j]),
+            self.rotation[j].copy(),
             self.center[j].copy(),
         )
 
@@ -263,9 +284,18 @@ class ShapeBatch:
         seg_counts = self.counts[order]
         starts = np.empty(stop, dtype=np.int64)
         starts[order] = np.concatenate([[0], np.cumsum(seg_counts)[:-1]])
-        return ShapeBatch(self.local_points[rows], order, starts, self.counts[:stop],
-                          self.labels[:stop], self.aspect[:stop], self.size[:stop],
-                          self.noise_std[:stop], self.rotation[:stop], self.center[:stop])
+        return ShapeBatch(
+            self.local_points[rows],
+            order,
+            starts,
+            self.counts[:stop],
+            self.labels[:stop],
+            self.aspect[:stop],
+            self.size[:stop],
+            self.noise_std[:stop],
+            self.rotation[:stop],
+            self.center[:stop],
+        )
 
     def segment_counts(self) -> np.ndarray:
         """Point counts in storage order (``counts[order]``), for segment-wise features."""
@@ -323,10 +353,12 @@ def random_batch(
         hi = seg_starts[segs[-1]] + seg_counts[segs[-1]]
         rows = slice(lo, hi)
         idx = order[segs]
-        local[rows] += _surface(lab, u[rows], np.repeat(size[idx], counts[idx]),
-                                np.repeat(aspect[idx], counts[idx]))
-    return ShapeBatch(local, order, starts, counts, labels.copy(), aspect, size, noise_std,
-                      rotation, center)
+        local[rows] += _surface(
+            lab, u[rows], np.repeat(size[idx], counts[idx]), np.repeat(aspect[idx], counts[idx])
+        )
+    return ShapeBatch(
+        local, order, starts, counts, labels.copy(), aspect, size, noise_std, rotation, center
+    )
 
 
 def random_shape(
@@ -377,8 +409,11 @@ class RandomShapes(Sequence):
     ) -> None:
         if isinstance(n_shapes, bool) or not isinstance(n_shapes, int | np.integer) or n_shapes < 1:
             raise InputError(f"n_shapes must be a positive integer, got {n_shapes!r}")
-        if (isinstance(random_state, bool) or not isinstance(random_state, int | np.integer)
-                or random_state < 0):
+        if (
+            isinstance(random_state, bool)
+            or not isinstance(random_state, int | np.integer)
+            or random_state < 0
+        ):
             raise InputError(f"random_state must be a non-negative integer, got {random_state!r}")
         if not isinstance(protocol, ShapeProtocol):
             raise InputError(f"protocol must be a ShapeProtocol, got {type(protocol).__name__}")
@@ -432,5 +467,8 @@ class RandomShapes(Sequence):
 
     def with_protocol(self, **changes) -> RandomShapes:
         """The same sequence under a protocol with some fields changed."""
-        return RandomShapes(self.n_shapes, protocol=replace(self.protocol, **changes),
-                            random_state=self.random_state)
+        return RandomShapes(
+            self.n_shapes,
+            protocol=replace(self.protocol, **changes),
+            random_state=self.random_state,
+        )

@@ -16,9 +16,14 @@ TRUTH_NAME = "truth.json"
 def truth_with_recording(sim: Simulation, units: str) -> dict[str, Any]:
     """``sim.truth`` plus how the recording file is written (name, format, unit)."""
     truth = dict(sim.truth)
-    truth["recording"] = {"file": RECORDING_NAME, "format": "liberty_ascii",
-                          "output_list": [2, 4, 1], "units": units,
-                          "frame": "tracker", "sample_rate_hz": truth["sample_rate_hz"]}
+    truth["recording"] = {
+        "file": RECORDING_NAME,
+        "format": "liberty_ascii",
+        "output_list": [2, 4, 1],
+        "units": units,
+        "frame": "tracker",
+        "sample_rate_hz": truth["sample_rate_hz"],
+    }
     return truth
 
 

@@ -35,9 +35,18 @@ if TYPE_CHECKING:
     from pointshape.calibration.rig import StereoRig
 
 __all__ = [
-    "DEFAULT_BLOCK_SIZE", "cloud_from_disparity", "compute_disparity", "depth_from_disparity",
-    "disparity_errors", "fill_disparity_holes", "horopter_disparity", "horopter_mask",
-    "num_disparities_for", "points_from_disparity", "segment_image", "stereobm_reference",
+    "DEFAULT_BLOCK_SIZE",
+    "cloud_from_disparity",
+    "compute_disparity",
+    "depth_from_disparity",
+    "disparity_errors",
+    "fill_disparity_holes",
+    "horopter_disparity",
+    "horopter_mask",
+    "num_disparities_for",
+    "points_from_disparity",
+    "segment_image",
+    "stereobm_reference",
 ]
 
 Method = Literal["sgbm", "bm"]
@@ -56,13 +65,16 @@ def _check_pair(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.nda
     left, right = np.asarray(left), np.asarray(right)
     for name, img in (("left", left), ("right", right)):
         if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (1, 3, 4)):
-            raise InputError(f"Expected the {name} image of shape (h, w) or (h, w, 3), got "
-                             f"shape {img.shape}")
+            raise InputError(
+                f"Expected the {name} image of shape (h, w) or (h, w, 3), got shape {img.shape}"
+            )
         if img.size == 0:
             raise InputError(f"the {name} image is empty")
     if left.shape != right.shape:
-        raise InputError(f"left and right images differ: left {left.shape}, right {right.shape} "
-                         "(a rectified pair needs equal sizes and channels)")
+        raise InputError(
+            f"left and right images differ: left {left.shape}, right {right.shape} "
+            "(a rectified pair needs equal sizes and channels)"
+        )
     return _to_u8(left), _to_u8(right)
 
 
@@ -89,8 +101,9 @@ def _gray(img: np.ndarray) -> np.ndarray:
 
 
 def _is_gray(img: np.ndarray) -> bool:
-    return bool(np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 1],
-                                                                            img[..., 2]))
+    return bool(
+        np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 1], img[..., 2])
+    )
 
 
 def fill_disparity_holes(disparity: np.ndarray, max_width: int | None = None) -> np.ndarray:
@@ -227,8 +240,9 @@ def compute_disparity(
     if method not in DEFAULT_BLOCK_SIZE:
         raise InputError(f"method must be 'sgbm' or 'bm', got {method!r}")
     if num_disparities <= 0 or num_disparities % 16:
-        raise InputError(f"num_disparities must be a positive multiple of 16, got "
-                         f"{num_disparities}")
+        raise InputError(
+            f"num_disparities must be a positive multiple of 16, got {num_disparities}"
+        )
     bs = DEFAULT_BLOCK_SIZE[method] if block_size is None else int(block_size)
     lo = 5 if method == "bm" else 1
     if bs % 2 == 0 or not lo <= bs <= 255:
@@ -246,8 +260,10 @@ def compute_disparity(
     h, w = left.shape[:2]
     pad = max(min_disparity + num_disparities, 0) if full_width else 0
     if not full_width and min_disparity + num_disparities >= w:
-        raise InputError(f"num_disparities {num_disparities} (+ min_disparity) leaves no "
-                         f"column of a {w}-pixel-wide image to match; use full_width=True")
+        raise InputError(
+            f"num_disparities {num_disparities} (+ min_disparity) leaves no "
+            f"column of a {w}-pixel-wide image to match; use full_width=True"
+        )
     if pad:
         left = cv2.copyMakeBorder(left, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
         right = cv2.copyMakeBorder(right, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
@@ -255,12 +271,17 @@ def compute_disparity(
     if method == "sgbm":
         c = 1 if left.ndim == 2 else left.shape[2]
         matcher = cv2.StereoSGBM.create(
-            minDisparity=min_disparity, numDisparities=num_disparities, blockSize=bs,
+            minDisparity=min_disparity,
+            numDisparities=num_disparities,
+            blockSize=bs,
             P1=8 * c * bs * bs if p1 is None else int(p1),
             P2=32 * c * bs * bs if p2 is None else int(p2),
-            disp12MaxDiff=lr, uniquenessRatio=uniqueness_ratio,
-            speckleWindowSize=speckle_window, speckleRange=speckle_range,
-            mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+            disp12MaxDiff=lr,
+            uniquenessRatio=uniqueness_ratio,
+            speckleWindowSize=speckle_window,
+            speckleRange=speckle_range,
+            mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+        )
         raw = matcher.compute(left, right)
     else:
         matcher = cv2.StereoBM.create(numDisparities=num_disparities, blockSize=bs)
@@ -303,8 +324,9 @@ def num_disparities_for(rig: StereoRig, min_depth_m: float) -> int:
     return max(16, int(math.ceil((d_max + 1.0) / 16.0)) * 16)
 
 
-def stereobm_reference(left: np.ndarray, right: np.ndarray, num_disparities: int = 64
-                       ) -> np.ndarray:
+def stereobm_reference(
+    left: np.ndarray, right: np.ndarray, num_disparities: int = 64
+) -> np.ndarray:
     """OpenCV ``StereoBM`` with its defaults (21-px window), the peer to beat.
 
     Only ``num_disparities`` is set (OpenCV's default range is too small for most
@@ -313,7 +335,8 @@ def stereobm_reference(left: np.ndarray, right: np.ndarray, num_disparities: int
     cv2 = _cv2()
     left, right = _check_pair(left, right)
     raw = cv2.StereoBM.create(numDisparities=num_disparities, blockSize=21).compute(
-        _gray(left), _gray(right))
+        _gray(left), _gray(right)
+    )
     disp = raw.astype(np.float32) / 16.0
     disp[raw < 0] = np.nan
     return disp
@@ -450,12 +473,13 @@ def cloud_from_disparity(
     if image is not None:
         img = np.asarray(image)
         if img.shape[:2] != np.shape(disparity):
-            raise InputError(f"image has shape {img.shape[:2]}, the disparity map "
-                             f"{np.shape(disparity)}")
+            raise InputError(
+                f"image has shape {img.shape[:2]}, the disparity map {np.shape(disparity)}"
+            )
         img = _to_u8(img)
         vals = img[pix[:, 0], pix[:, 1]]
         rgb = np.repeat(vals[:, None], 3, axis=1) if vals.ndim == 1 else vals[:, ::-1]
-        attrs["colors"] = (rgb.astype(np.float32) / 255.0)
+        attrs["colors"] = rgb.astype(np.float32) / 255.0
     return to_cloud(pts, **attrs)
 
 
@@ -474,7 +498,8 @@ def _fixation(rig: StereoRig, fixation_distance_m: float | None) -> float:
     if not (f > 0 and math.isfinite(f)):
         raise InputError(
             f"no finite fixation distance (got {f}): the rig has vergence "
-            f"{rig.vergence_deg} deg and no fixation_distance_m; give fixation_distance_m")
+            f"{rig.vergence_deg} deg and no fixation_distance_m; give fixation_distance_m"
+        )
     return f
 
 

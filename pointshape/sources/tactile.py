@@ -25,8 +25,11 @@ def _check_offset(sensor_offset_m: np.typing.ArrayLike) -> np.ndarray:
     return offset
 
 
-def contact_points(position: np.typing.ArrayLike, euler_deg: np.typing.ArrayLike,
-                   sensor_offset_m: np.typing.ArrayLike) -> np.ndarray:
+def contact_points(
+    position: np.typing.ArrayLike,
+    euler_deg: np.typing.ArrayLike,
+    sensor_offset_m: np.typing.ArrayLike,
+) -> np.ndarray:
     """Skin contact points from sensor poses.
 
     .. math:: c_i = p_i + R(\\text{az}_i, \\text{el}_i, \\text{roll}_i)\\, o
@@ -56,8 +59,9 @@ def contact_points(position: np.typing.ArrayLike, euler_deg: np.typing.ArrayLike
     p = check_points(position, min_points=0, name="position")
     e = np.asarray(euler_deg, dtype=np.float64)
     if e.shape != p.shape:
-        raise InputError(f"Expected euler_deg of shape {p.shape} (one row per position), "
-                         f"got shape {e.shape}")
+        raise InputError(
+            f"Expected euler_deg of shape {p.shape} (one row per position), got shape {e.shape}"
+        )
     if not np.all(np.isfinite(e)):
         raise InputError("euler_deg contains NaN or inf")
     offset = _check_offset(sensor_offset_m)
@@ -67,9 +71,11 @@ def contact_points(position: np.typing.ArrayLike, euler_deg: np.typing.ArrayLike
     return p + R @ offset
 
 
-def recording_to_cloud(recording: TrackerRecording,
-                       tracker2world: np.typing.ArrayLike | None = None,
-                       sensor_offset_m: np.typing.ArrayLike | None = None):
+def recording_to_cloud(
+    recording: TrackerRecording,
+    tracker2world: np.typing.ArrayLike | None = None,
+    sensor_offset_m: np.typing.ArrayLike | None = None,
+):
     """The point cloud of a recording, world frame, metres.
 
     Parameters

@@ -51,8 +51,10 @@ def test_classify_1800_points(benchmark, cloud, kind):
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
     o3d.utility.random.seed(0)
     peer = _best_of(lambda: pcd.segment_plane(0.003, 3, 1000), repeats=5)
-    print(f"\nclassify 1800 points ({kind}): {ours * 1e3:.3f} ms; Open3D segment_plane "
-          f"(1000 iterations): {peer * 1e3:.3f} ms; ratio peer / ours = {peer / ours:.1f}")
+    print(
+        f"\nclassify 1800 points ({kind}): {ours * 1e3:.3f} ms; Open3D segment_plane "
+        f"(1000 iterations): {peer * 1e3:.3f} ms; ratio peer / ours = {peer / ours:.1f}"
+    )
 
 
 def test_histogram_vs_sklearn_on_the_same_features(benchmark):
@@ -63,8 +65,10 @@ def test_histogram_vs_sklearn_on_the_same_features(benchmark):
         X, y = synthetic_features(RandomShapes(20000, random_state=0), kind)
         Xt, yt = synthetic_features(RandomShapes(3000, random_state=1), kind)
         ours = ShapeClassifier.load_default(kind)
-        peers = {"GaussianNB": GaussianNB().fit(X, y),
-                 "KNeighbors(15)": KNeighborsClassifier(15).fit(X, y)}
+        peers = {
+            "GaussianNB": GaussianNB().fit(X, y),
+            "KNeighbors(15)": KNeighborsClassifier(15).fit(X, y),
+        }
         t_ours = _best_of(lambda: ours.predict_proba_features(Xt), repeats=3)  # noqa: B023
         acc = (ours.predict_proba_features(Xt).argmax(1) == yt).mean()
         line = f"\n{kind}: histogram {100 * acc:.2f} % in {t_ours * 1e3:.2f} ms"
@@ -82,8 +86,10 @@ def test_training_under_budget(benchmark):
     t0 = time.perf_counter()
     ShapeClassifier("paper").fit()
     paper = time.perf_counter() - t0
-    print(f"\ntraining on 20000 shapes: extended {seconds:.2f} s, paper {paper:.2f} s "
-          f"(budget {TRAIN_BUDGET_S:.0f} s)")
+    print(
+        f"\ntraining on 20000 shapes: extended {seconds:.2f} s, paper {paper:.2f} s "
+        f"(budget {TRAIN_BUDGET_S:.0f} s)"
+    )
     assert clf.n_shapes_ == 20000
     assert seconds < TRAIN_BUDGET_S and paper < TRAIN_BUDGET_S
 
@@ -93,5 +99,7 @@ def test_match_all(benchmark, cloud):
     benchmark(match_all, cov)
     ours = benchmark.stats.stats.min
     peer = _best_of(lambda: np.linalg.eigh(cov), repeats=200)
-    print(f"\nmatch_all (3 LM fits): {ours * 1e3:.3f} ms; one numpy eigh {peer * 1e6:.1f} us; "
-          f"ratio {ours / peer:.0f}")
+    print(
+        f"\nmatch_all (3 LM fits): {ours * 1e3:.3f} ms; one numpy eigh {peer * 1e6:.1f} us; "
+        f"ratio {ours / peer:.0f}"
+    )

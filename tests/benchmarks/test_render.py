@@ -61,16 +61,23 @@ def test_png_1280x960_vs_matplotlib(benchmark, renderer, trace, tmp_path):
     colors = render.colors_by_station(st)
     cloud = [{"points": pts, "colors": colors, "point_size": 4}]
     render.render_scene(tmp_path / "warm.png", clouds=cloud)
-    benchmark.pedantic(render.render_scene, args=(tmp_path / "o.png",),
-                       kwargs={"clouds": cloud}, rounds=5, iterations=1)
+    benchmark.pedantic(
+        render.render_scene,
+        args=(tmp_path / "o.png",),
+        kwargs={"clouds": cloud},
+        rounds=5,
+        iterations=1,
+    )
     ours = benchmark.stats.stats.min
     peer = np.inf
     for _ in range(3):
         t0 = time.perf_counter()
         _matplotlib_png(tmp_path / "mpl.png", pts, colors)
         peer = min(peer, time.perf_counter() - t0)
-    print(f"\n1280x960 PNG of 1800 points: pointshape.render {ours * 1e3:.0f} ms; matplotlib "
-          f"mplot3d {peer * 1e3:.0f} ms; ratio matplotlib / ours = {peer / ours:.2f}")
+    print(
+        f"\n1280x960 PNG of 1800 points: pointshape.render {ours * 1e3:.0f} ms; matplotlib "
+        f"mplot3d {peer * 1e3:.0f} ms; ratio matplotlib / ours = {peer / ours:.2f}"
+    )
 
 
 def test_worker_start_vs_warm_render(benchmark, renderer, trace, tmp_path):
@@ -88,8 +95,10 @@ def test_worker_start_vs_warm_render(benchmark, renderer, trace, tmp_path):
         t0 = time.perf_counter()
         render.render_scene(None, clouds=cloud, width=320, height=240)
         warm = min(warm, time.perf_counter() - t0)
-    print(f"\nnew worker + one 320x240 render: {start:.2f} s; the same render on a warm worker: "
-          f"{warm * 1e3:.0f} ms; ratio = {start / warm:.0f}")
+    print(
+        f"\nnew worker + one 320x240 render: {start:.2f} s; the same render on a warm worker: "
+        f"{warm * 1e3:.0f} ms; ratio = {start / warm:.0f}"
+    )
 
 
 def test_stereo_view_vs_raycasting(benchmark, renderer):
@@ -101,21 +110,30 @@ def test_stereo_view_vs_raycasting(benchmark, renderer):
     cfg, obj_path = S.load_scene(ROOT / "configs" / "scenes" / "wine_bottle_table.yaml")
     rng = np.random.default_rng(0)
     meshes = S.object_meshes(load_object(obj_path), cfg.object_feature_m, rng)
-    meshes += [S._surface_mesh(cfg.table, False, rng, True), S._surface_mesh(cfg.wall, True, rng,
-                                                                             True)]
+    meshes += [
+        S._surface_mesh(cfg.table, False, rng, True),
+        S._surface_mesh(cfg.wall, True, rng, True),
+    ]
     rig = S._rig_for(cfg, 0.0)
     cam = rig.cameras()[0]
     render.render_pinhole_views([cam], meshes=meshes)
 
-    out = benchmark.pedantic(render.render_pinhole_views, args=([cam],),
-                             kwargs={"meshes": meshes}, rounds=3, iterations=1)
+    out = benchmark.pedantic(
+        render.render_pinhole_views,
+        args=([cam],),
+        kwargs={"meshes": meshes},
+        rounds=3,
+        iterations=1,
+    )
     ours = benchmark.stats.stats.min
     depth = out[0][1]
 
     scene = o3d.t.geometry.RaycastingScene()
     for m in meshes:
-        scene.add_triangles(o3d.core.Tensor(m["vertices"].astype(np.float32)),
-                            o3d.core.Tensor(m["triangles"].astype(np.uint32)))
+        scene.add_triangles(
+            o3d.core.Tensor(m["vertices"].astype(np.float32)),
+            o3d.core.Tensor(m["triangles"].astype(np.uint32)),
+        )
     w, h = rig.image_size
     # the ray caster puts pixel centres at (i + 0.5, j + 0.5); OpenCV (and render) at (i, j)
     K_peer = cam.K + [[0, 0, 0.5], [0, 0, 0.5], [0, 0, 0]]
@@ -123,7 +141,8 @@ def test_stereo_view_vs_raycasting(benchmark, renderer):
     for _ in range(3):
         t0 = time.perf_counter()
         rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
-            o3d.core.Tensor(K_peer), o3d.core.Tensor(cam.world2camera), w, h)
+            o3d.core.Tensor(K_peer), o3d.core.Tensor(cam.world2camera), w, h
+        )
         t_hit = scene.cast_rays(rays)["t_hit"].numpy()
         peer = min(peer, time.perf_counter() - t0)
     # the ray directions have camera z = 1, so t_hit is the depth along the optical axis
@@ -131,7 +150,9 @@ def test_stereo_view_vs_raycasting(benchmark, renderer):
     ray_depth = t_hit * z_dir[..., 2]
     both = np.isfinite(depth) & np.isfinite(ray_depth)
     diff = np.abs(depth[both] - ray_depth[both])
-    print(f"\n640x480 image + depth of the bottle scene: pointshape.render {ours * 1e3:.0f} ms; "
-          f"Open3D RaycastingScene depth only {peer * 1e3:.0f} ms; ratio = {peer / ours:.2f}; "
-          f"depth difference median {np.median(diff) * 1e6:.2f} um, 99th percentile "
-          f"{np.percentile(diff, 99) * 1e6:.2f} um, max {diff.max() * 1e6:.1f} um")
+    print(
+        f"\n640x480 image + depth of the bottle scene: pointshape.render {ours * 1e3:.0f} ms; "
+        f"Open3D RaycastingScene depth only {peer * 1e3:.0f} ms; ratio = {peer / ours:.2f}; "
+        f"depth difference median {np.median(diff) * 1e6:.2f} um, 99th percentile "
+        f"{np.percentile(diff, 99) * 1e6:.2f} um, max {diff.max() * 1e6:.1f} um"
+    )

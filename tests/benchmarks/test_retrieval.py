@@ -39,8 +39,9 @@ def _contact_points(name: str) -> np.ndarray:
     folder = ROOT / "datasets" / ("wine_bottle" if name == "wine_bottle" else f"objects/{name}")
     truth = json.loads((folder / "truth.json").read_text())
     rec = read_tracker(folder / "recording.txt", units="cm")
-    return points_of(recording_to_cloud(rec, np.asarray(truth["tracker2world"]),
-                                        truth["sensor_offset_m"]))
+    return points_of(
+        recording_to_cloud(rec, np.asarray(truth["tracker2world"]), truth["sensor_offset_m"])
+    )
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -56,8 +57,7 @@ def test_whole_retrieval_1800_points(benchmark):
     X = _contact_points("wine_bottle")
     assert len(X) == 1800
     res = retrieve_shapes(X)  # warm-up: loads the classifier model
-    res = benchmark.pedantic(lambda: retrieve_shapes(X), rounds=10, iterations=1,
-                             warmup_rounds=1)
+    res = benchmark.pedantic(lambda: retrieve_shapes(X), rounds=10, iterations=1, warmup_rounds=1)
     t_ours = _median_time(lambda: retrieve_shapes(X), repeats=10)
     stages = {k: [] for k in res.timings}
     for _ in range(5):

@@ -66,9 +66,11 @@ def test_arun_vs_peers(benchmark, n):
     t_scipy = _best_of(lambda: _scipy(src, dst))
     o3d_fn = _open3d_setup(src, dst)  # clouds built outside the timing (favours Open3D)
     t_o3d = _best_of(o3d_fn)
-    print(f"\nArun n={n}: ours {t_ours * 1e6:.1f} us, scipy align_vectors {t_scipy * 1e6:.1f} us "
-          f"(ratio ours/scipy {t_ours / t_scipy:.2f}), Open3D point-to-point {t_o3d * 1e6:.1f} us "
-          f"(ratio ours/open3d {t_ours / t_o3d:.2f})")
+    print(
+        f"\nArun n={n}: ours {t_ours * 1e6:.1f} us, scipy align_vectors {t_scipy * 1e6:.1f} us "
+        f"(ratio ours/scipy {t_ours / t_scipy:.2f}), Open3D point-to-point {t_o3d * 1e6:.1f} us "
+        f"(ratio ours/open3d {t_ours / t_o3d:.2f})"
+    )
 
 
 def test_ransac_25_pairs(benchmark):
@@ -78,5 +80,7 @@ def test_ransac_25_pairs(benchmark):
     assert mask.sum() == 20
     t_ransac = _best_of(lambda: ransac_rigid_transform(src, dst, 0.004), repeats=20)
     t_plain = _best_of(lambda: estimate_rigid_transform(src, dst))
-    print(f"\nRANSAC 25 pairs, 20% outliers: {t_ransac * 1e3:.2f} ms "
-          f"({t_ransac / t_plain:.0f}x one least-squares fit)")
+    print(
+        f"\nRANSAC 25 pairs, 20% outliers: {t_ransac * 1e3:.2f} ms "
+        f"({t_ransac / t_plain:.0f}x one least-squares fit)"
+    )

@@ -47,8 +47,7 @@ def test_disparity_and_reprojection_640x480(benchmark, pcl_pair):
     assert left.shape[:2] == (480, 640)
 
     def ours():
-        return cloud_from_disparity(compute_disparity(left, right, num_disparities=64), rig,
-                                    left)
+        return cloud_from_disparity(compute_disparity(left, right, num_disparities=64), rig, left)
 
     def peer():
         return cloud_from_disparity(stereobm_reference(left, right, 64), rig, left)
@@ -57,18 +56,23 @@ def test_disparity_and_reprojection_640x480(benchmark, pcl_pair):
     t_ours = benchmark.stats.stats.mean
     t_peer = _best_of(peer)
     t_ours_best = benchmark.stats.stats.min
-    print(f"\n640x480 disparity + reprojection: pointshape sgbm mean {t_ours:.4f} s "
-          f"(best {t_ours_best:.4f} s), OpenCV StereoBM(21) best {t_peer:.4f} s, "
-          f"ratio (best/best) {t_ours_best / t_peer:.2f}")
+    print(
+        f"\n640x480 disparity + reprojection: pointshape sgbm mean {t_ours:.4f} s "
+        f"(best {t_ours_best:.4f} s), OpenCV StereoBM(21) best {t_peer:.4f} s, "
+        f"ratio (best/best) {t_ours_best / t_peer:.2f}"
+    )
     # the best round: the machine is shared by several jobs, whose load only adds time
     assert t_ours_best < TARGET_S
 
 
 def test_disparity_only_bm_640x480(benchmark, pcl_pair):
     left, right, _ = pcl_pair
-    benchmark.pedantic(lambda: compute_disparity(left, right, "bm", 64), rounds=10,
-                       iterations=1, warmup_rounds=1)
+    benchmark.pedantic(
+        lambda: compute_disparity(left, right, "bm", 64), rounds=10, iterations=1, warmup_rounds=1
+    )
     t_peer = _best_of(lambda: stereobm_reference(left, right, 64))
-    print(f"\n640x480 disparity: pointshape bm best {benchmark.stats.stats.min:.4f} s, "
-          f"OpenCV StereoBM(21) best {t_peer:.4f} s, ratio "
-          f"{benchmark.stats.stats.min / t_peer:.2f}")
+    print(
+        f"\n640x480 disparity: pointshape bm best {benchmark.stats.stats.min:.4f} s, "
+        f"OpenCV StereoBM(21) best {t_peer:.4f} s, ratio "
+        f"{benchmark.stats.stats.min / t_peer:.2f}"
+    )

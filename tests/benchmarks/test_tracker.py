@@ -70,14 +70,21 @@ def _best(fn, rounds: int = 3) -> float:
 
 
 def _report(name: str, ours: float, peer: float, peer_name: str) -> None:
-    print(f"\n{name}: pointshape {ours:.3f} s, {peer_name} {peer:.3f} s, "
-          f"ratio pointshape/{peer_name} = {ours / peer:.2f} (target < {TARGET_S} s)")
+    print(
+        f"\n{name}: pointshape {ours:.3f} s, {peer_name} {peer:.3f} s, "
+        f"ratio pointshape/{peer_name} = {ours / peer:.2f} (target < {TARGET_S} s)"
+    )
 
 
 def test_liberty_ascii_1m_lines(benchmark, files):
     path = files["ascii"]
-    rec = benchmark.pedantic(read_liberty_ascii, args=(path, "cm"),
-                             kwargs={"sample_rate_hz": 240.0}, rounds=3, iterations=1)
+    rec = benchmark.pedantic(
+        read_liberty_ascii,
+        args=(path, "cm"),
+        kwargs={"sample_rate_hz": 240.0},
+        rounds=3,
+        iterations=1,
+    )
     assert len(rec) == N_LINES and rec.frame[-1] == N_LINES // 2 - 1
     ours = benchmark.stats.stats.min
     peer = _best(lambda: np.loadtxt(path))
@@ -86,8 +93,13 @@ def test_liberty_ascii_1m_lines(benchmark, files):
 
 def test_liberty_ascii_1m_lines_variable_width(benchmark, files):
     path = files["variable"]
-    rec = benchmark.pedantic(read_liberty_ascii, args=(path, "cm"),
-                             kwargs={"sample_rate_hz": 240.0}, rounds=2, iterations=1)
+    rec = benchmark.pedantic(
+        read_liberty_ascii,
+        args=(path, "cm"),
+        kwargs={"sample_rate_hz": 240.0},
+        rounds=2,
+        iterations=1,
+    )
     assert len(rec) == N_LINES
     ours = benchmark.stats.stats.min
     peer = _best(lambda: np.loadtxt(path), rounds=2)
@@ -96,8 +108,13 @@ def test_liberty_ascii_1m_lines_variable_width(benchmark, files):
 
 def test_liberty_binary_1m_records(benchmark, files):
     path = files["binary"]
-    rec = benchmark.pedantic(read_liberty_binary, args=(path, "cm"),
-                             kwargs={"sample_rate_hz": 240.0}, rounds=3, iterations=1)
+    rec = benchmark.pedantic(
+        read_liberty_binary,
+        args=(path, "cm"),
+        kwargs={"sample_rate_hz": 240.0},
+        rounds=3,
+        iterations=1,
+    )
     assert len(rec) == N_LINES
     ours = benchmark.stats.stats.min
     dtype = _binary_dtype(_layout((2, 4)))
@@ -136,18 +153,24 @@ def test_liberty_ascii_1m_lines_memory(benchmark, files):
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     out = benchmark.pedantic(
-        subprocess.run, args=([sys.executable, "-c", _RSS_SCRIPT, str(path)],),
-        kwargs={"capture_output": True, "text": True, "check": True}, rounds=1, iterations=1)
+        subprocess.run,
+        args=([sys.executable, "-c", _RSS_SCRIPT, str(path)],),
+        kwargs={"capture_output": True, "text": True, "check": True},
+        rounds=1,
+        iterations=1,
+    )
     info = json.loads(out.stdout.strip().splitlines()[-1])
     rss = info["peak_rss_mb"] - info["rss_before_mb"]
     tracemalloc.start()
     np.loadtxt(path)
     _, traced_peer = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    print(f"\nLiberty ASCII 1,000,000 lines ({path.stat().st_size / 1e6:.0f} MB file): "
-          f"traced peak {traced / 1e6:.0f} MB (numpy.loadtxt {traced_peer / 1e6:.0f} MB), "
-          f"process peak RSS +{rss:.0f} MB over {info['rss_before_mb']:.0f} MB after imports; "
-          f"fresh process: {info['wall_s']:.3f} s wall, {info['cpu_s']:.3f} s CPU "
-          f"(target < {TARGET_MB:.0f} MB)")
+    print(
+        f"\nLiberty ASCII 1,000,000 lines ({path.stat().st_size / 1e6:.0f} MB file): "
+        f"traced peak {traced / 1e6:.0f} MB (numpy.loadtxt {traced_peer / 1e6:.0f} MB), "
+        f"process peak RSS +{rss:.0f} MB over {info['rss_before_mb']:.0f} MB after imports; "
+        f"fresh process: {info['wall_s']:.3f} s wall, {info['cpu_s']:.3f} s CPU "
+        f"(target < {TARGET_MB:.0f} MB)"
+    )
     assert info["n"] == N_LINES
     assert traced / 1e6 < TARGET_MB and rss < TARGET_MB

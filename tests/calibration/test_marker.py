@@ -43,9 +43,15 @@ def _disc_image(uv, radius=6.0, size=(480, 640), noise=0.01, seed=0, level=0.95)
 def distorted_rig() -> StereoRig:
     K_l = np.array([[810.0, 0, 322.0], [0, 805.0, 241.0], [0, 0, 1]])
     K_r = np.array([[790.0, 0, 318.0], [0, 792.0, 236.0], [0, 0, 1]])
-    rig = StereoRig(image_size=(640, 480), K_left=K_l, dist_left=[-0.2, 0.1, 0.001, -0.001, 0.0],
-                    K_right=K_r, dist_right=[-0.15, 0.05, 0.0, 0.002, 0.0], R=np.eye(3),
-                    T=[-0.1, 0.002, 0.001])
+    rig = StereoRig(
+        image_size=(640, 480),
+        K_left=K_l,
+        dist_left=[-0.2, 0.1, 0.001, -0.001, 0.0],
+        K_right=K_r,
+        dist_right=[-0.15, 0.05, 0.0, 0.002, 0.0],
+        R=np.eye(3),
+        T=[-0.1, 0.002, 0.001],
+    )
     return rig.with_vergence(6.0)
 
 
@@ -81,8 +87,9 @@ def test_centroid_on_colour_and_16_bit_images():
     assert detect_marker(bgr) == pytest.approx([200.25, 150.75], abs=CENTROID_PX)
     img16 = img8.astype(np.uint16) * 257
     assert detect_marker(img16) == pytest.approx([200.25, 150.75], abs=CENTROID_PX)
-    assert detect_marker(img8.astype(np.float32) / 255) == pytest.approx([200.25, 150.75],
-                                                                         abs=CENTROID_PX)
+    assert detect_marker(img8.astype(np.float32) / 255) == pytest.approx(
+        [200.25, 150.75], abs=CENTROID_PX
+    )
 
 
 def test_white_tape_among_bright_colours():
@@ -196,7 +203,7 @@ def test_rig_errors(tmp_path):
     with pytest.raises(DataFormatError, match="not found"):
         read_rig_json(tmp_path / "rig.json")
     bad = tmp_path / "bad.json"
-    bad.write_text("{\n  \"K_left\": [1, 2,\n")
+    bad.write_text('{\n  "K_left": [1, 2,\n')
     with pytest.raises(DataFormatError, match="bad.json:3"):
         read_rig_json(bad)
 
@@ -221,12 +228,20 @@ def test_triangulation_exact_with_distortion(distorted_rig):
 def test_triangulation_of_rectified_pixels(distorted_rig):
     pts = random_workspace_points(20, 4)
     rect = distorted_rig.rectification
-    uvl = cv2.undistortPoints(project_points(pts, distorted_rig, "left").reshape(-1, 1, 2),
-                              distorted_rig.K_left, distorted_rig.dist_left, R=rect.R1,
-                              P=rect.P1).reshape(-1, 2)
-    uvr = cv2.undistortPoints(project_points(pts, distorted_rig, "right").reshape(-1, 1, 2),
-                              distorted_rig.K_right, distorted_rig.dist_right, R=rect.R2,
-                              P=rect.P2).reshape(-1, 2)
+    uvl = cv2.undistortPoints(
+        project_points(pts, distorted_rig, "left").reshape(-1, 1, 2),
+        distorted_rig.K_left,
+        distorted_rig.dist_left,
+        R=rect.R1,
+        P=rect.P1,
+    ).reshape(-1, 2)
+    uvr = cv2.undistortPoints(
+        project_points(pts, distorted_rig, "right").reshape(-1, 1, 2),
+        distorted_rig.K_right,
+        distorted_rig.dist_right,
+        R=rect.R2,
+        P=rect.P2,
+    ).reshape(-1, 2)
     np.testing.assert_allclose(uvl[:, 1], uvr[:, 1], atol=1e-6)  # really rectified
     got = triangulate_points(uvl, uvr, distorted_rig, rectification=rect)
     np.testing.assert_allclose(got, pts, atol=1e-6)
@@ -261,8 +276,9 @@ def test_locate_marker_in_rendered_pair(seed):
     obs = locate_marker(left, right, rig)
     assert np.linalg.norm(obs.point - p) < MARKER_M
     assert obs.reprojection_px.shape == (2,) and obs.reprojection_px.max() < 0.2
-    np.testing.assert_allclose(obs.uv_left, project_points(p[None], rig, "left")[0],
-                               atol=CENTROID_PX)
+    np.testing.assert_allclose(
+        obs.uv_left, project_points(p[None], rig, "left")[0], atol=CENTROID_PX
+    )
 
 
 def test_locate_marker_names_the_failing_image(tmp_path):

@@ -19,8 +19,16 @@ BASELINE = 0.10
 
 
 def parallel_rig(**kwargs) -> StereoRig:
-    return StereoRig(image_size=(640, 480), K_left=K, dist_left=np.zeros(5), K_right=K,
-                     dist_right=np.zeros(5), R=np.eye(3), T=[-BASELINE, 0, 0], **kwargs)
+    return StereoRig(
+        image_size=(640, 480),
+        K_left=K,
+        dist_left=np.zeros(5),
+        K_right=K,
+        dist_right=np.zeros(5),
+        R=np.eye(3),
+        T=[-BASELINE, 0, 0],
+        **kwargs,
+    )
 
 
 def scene_points(n: int = 200, seed: int = 0) -> np.ndarray:
@@ -56,8 +64,9 @@ def test_with_vergence_extrinsics_as_predicted():
     half = math.radians(v / 2)
     # each camera turned by v/2 toward the other: R = Ry(v), T = Ry(v/2) (-B, 0, 0)
     np.testing.assert_allclose(rig.R, matrix_about_y(math.radians(v)), atol=1e-12)
-    np.testing.assert_allclose(rig.T, [-BASELINE * math.cos(half), 0, BASELINE * math.sin(half)],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        rig.T, [-BASELINE * math.cos(half), 0, BASELINE * math.sin(half)], atol=1e-12
+    )
     assert rig.baseline_m == pytest.approx(BASELINE)
     # the optical axes meet on the midline at B / (2 tan(v/2))
     zf = BASELINE / (2 * math.tan(half))
@@ -93,8 +102,15 @@ def test_with_vergence_round_trip_and_tracker():
 @pytest.mark.parametrize("vergence", [0.0, 6.0, 15.0])
 def test_rectification_epipolar_lines_horizontal(vergence):
     dist = np.array([-0.2, 0.05, 0.001, -0.0005, 0.0])
-    rig = StereoRig(image_size=(640, 480), K_left=K, dist_left=dist, K_right=K * [[1.01], [1.01],
-                    [1]], dist_right=dist * 0.9, R=np.eye(3), T=[-BASELINE, 0, 0])
+    rig = StereoRig(
+        image_size=(640, 480),
+        K_left=K,
+        dist_left=dist,
+        K_right=K * [[1.01], [1.01], [1]],
+        dist_right=dist * 0.9,
+        R=np.eye(3),
+        T=[-BASELINE, 0, 0],
+    )
     rig = rig.with_vergence(vergence)
     pts = scene_points()
     uv_l, uv_r = project(rig, pts, "left"), project(rig, pts, "right")
@@ -119,6 +135,7 @@ def test_rectified_images_rows_match():
     rig = parallel_rig().with_vergence(8.0)
     rng = np.random.default_rng(1)
     texture = cv2.GaussianBlur(rng.integers(0, 256, (600, 600), dtype=np.uint8), (0, 0), 2)
+
     # plane z = 0.7 m in the left camera frame, texture 1 px = 1 mm, centred on the midline
     def render(side: str) -> np.ndarray:
         h_pts = np.array([[-0.25, -0.25], [0.35, -0.25], [0.35, 0.35], [-0.25, 0.35]])
@@ -127,6 +144,7 @@ def test_rectified_images_rows_match():
         src = np.float32([[0, 0], [599, 0], [599, 599], [0, 599]])
         H = cv2.getPerspectiveTransform(src, uv)
         return cv2.warpPerspective(texture, H, (640, 480))
+
     left, right = render("left"), render("right")
 
     def row_shifts(img_l: np.ndarray, img_r: np.ndarray) -> list[int]:
@@ -134,7 +152,7 @@ def test_rectified_images_rows_match():
         shifts = []
         for y in range(60, 440, 60):
             for x in range(80, 600, 80):
-                patch = img_l[y - 10:y + 11, x - 10:x + 11]
+                patch = img_l[y - 10 : y + 11, x - 10 : x + 11]
                 if patch.std() < 5 or (patch == 0).any():
                     continue
                 res = cv2.matchTemplate(img_r, patch, cv2.TM_CCOEFF_NORMED)
@@ -153,8 +171,16 @@ def test_json_round_trip(tmp_path):
     rig = parallel_rig(tracker2camera=np.eye(4)).with_vergence(5.0)
     path = rig.to_json(tmp_path / "rig.json")
     back = StereoRig.from_json(path)
-    for key in ("K_left", "dist_left", "K_right", "dist_right", "R", "T", "camera_left2world",
-                "tracker2camera"):
+    for key in (
+        "K_left",
+        "dist_left",
+        "K_right",
+        "dist_right",
+        "R",
+        "T",
+        "camera_left2world",
+        "tracker2camera",
+    ):
         np.testing.assert_allclose(getattr(back, key), getattr(rig, key))
     assert back.vergence_deg == 5.0
     assert back.fixation_distance == pytest.approx(rig.fixation_distance)
@@ -218,26 +244,38 @@ def test_config_from_calibration_json(tmp_path):
     base = parallel_rig()
     base.to_json(tmp_path / "calib.json")
     cfg = tmp_path / "rig.yaml"
-    cfg.write_text("calibration: calib.json\nvergence_deg: 4.0\nfixation_distance_m: 2.5\n"
-                   "camera_left2world:\n  translation_m: [0, 0, 1.0]\n")
+    cfg.write_text(
+        "calibration: calib.json\nvergence_deg: 4.0\nfixation_distance_m: 2.5\n"
+        "camera_left2world:\n  translation_m: [0, 0, 1.0]\n"
+    )
     rig = load_rig(cfg)
     np.testing.assert_allclose(rig.T, base.with_vergence(4.0).T)
     assert rig.fixation_distance == 2.5
-    np.testing.assert_allclose(invert_transform(rig.camera_left2world)[:3, 3],
-                               -rig.camera_left2world[:3, :3].T @ [0, 0, 1.0])
+    np.testing.assert_allclose(
+        invert_transform(rig.camera_left2world)[:3, 3],
+        -rig.camera_left2world[:3, :3].T @ [0, 0, 1.0],
+    )
 
 
-@pytest.mark.parametrize("text, message", [
-    ("image_size: [640, 480]\nleft: {fx: 500, fy: 500, cx: 1, cy: 1}\nbaseline_m: 0.1\n"
-     "colour: red\n", r"rig.yaml:4: colour: unknown key"),
-    ("image_size: [640, 480]\nbaseline_m: -0.1\n", r"rig.yaml:2: baseline_m"),
-    ("calibration: c.json\nbaseline_m: 0.1\n", "either 'calibration' or inline"),
-    ("image_size: [640, 480]\nbaseline_m: 0.1\n", "needs left, right"),
-    ("calibration: missing.json\n", "missing.json: rig file not found"),
-    ("image_size: [640, 480]\nleft: {fx: 500, fy: 500, cx: 1, cy: 1}\n"
-     "right: {fx: 500, fy: 500, cx: 1, cy: 1}\nbaseline_m: 0.1\nvergence_deg: 120\n",
-     r"rig.yaml:5: vergence_deg"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            "image_size: [640, 480]\nleft: {fx: 500, fy: 500, cx: 1, cy: 1}\nbaseline_m: 0.1\n"
+            "colour: red\n",
+            r"rig.yaml:4: colour: unknown key",
+        ),
+        ("image_size: [640, 480]\nbaseline_m: -0.1\n", r"rig.yaml:2: baseline_m"),
+        ("calibration: c.json\nbaseline_m: 0.1\n", "either 'calibration' or inline"),
+        ("image_size: [640, 480]\nbaseline_m: 0.1\n", "needs left, right"),
+        ("calibration: missing.json\n", "missing.json: rig file not found"),
+        (
+            "image_size: [640, 480]\nleft: {fx: 500, fy: 500, cx: 1, cy: 1}\n"
+            "right: {fx: 500, fy: 500, cx: 1, cy: 1}\nbaseline_m: 0.1\nvergence_deg: 120\n",
+            r"rig.yaml:5: vergence_deg",
+        ),
+    ],
+)
 def test_config_errors(tmp_path, text, message):
     cfg = tmp_path / "rig.yaml"
     cfg.write_text(text)

@@ -135,8 +135,11 @@ def test_noise_behaviour():
             A2B = estimate_rigid_transform(src, dst)
             dR = A2B[:3, :3] @ T[:3, :3].T
             rot_e.append(np.degrees(Rotation.from_matrix(dR).magnitude()))
-            t_e.append(np.linalg.norm(_apply(A2B, src.mean(0, keepdims=True))
-                                      - _apply(T, src.mean(0, keepdims=True))))
+            t_e.append(
+                np.linalg.norm(
+                    _apply(A2B, src.mean(0, keepdims=True)) - _apply(T, src.mean(0, keepdims=True))
+                )
+            )
             rms.append(rms_error(A2B, src, dst))
         errs_rot[n], errs_t[n], rmss[n] = np.mean(rot_e), np.mean(t_e), np.mean(rms)
     assert errs_rot[5] > errs_rot[50] > errs_rot[500]

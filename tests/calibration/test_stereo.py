@@ -39,8 +39,9 @@ def calib(sample_dir):
 
 def test_board_points_known_answer():
     pts = board_points((3, 2), 0.5)
-    np.testing.assert_allclose(pts, [[0, 0, 0], [0.5, 0, 0], [1, 0, 0],
-                                     [0, 0.5, 0], [0.5, 0.5, 0], [1, 0.5, 0]])
+    np.testing.assert_allclose(
+        pts, [[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [0, 0.5, 0], [0.5, 0.5, 0], [1, 0.5, 0]]
+    )
     with pytest.raises(InputError, match="square"):
         board_points((9, 6), -1.0)
     with pytest.raises(InputError, match="board"):
@@ -57,8 +58,9 @@ def test_find_chessboard(sample_dir):
 
 
 def test_real_pairs_meet_bouguet(calib):
-    assert calib.views_used == [f"left{i:02d}.jpg" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11,
-                                                              12, 13, 14)]
+    assert calib.views_used == [
+        f"left{i:02d}.jpg" for i in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14)
+    ]
     assert calib.views_skipped == []
     assert calib.rms_px <= MAX_RMS_PX
     assert abs(calib.baseline_m - BOUGUET_BASELINE_M) <= REL_TOL * BOUGUET_BASELINE_M
@@ -96,8 +98,20 @@ def test_save_filestorage_and_json(calib, tmp_path):
     assert fs.getNode("rms").real() == pytest.approx(calib.rms_px)
     fs.release()
     data = json.loads(paths["json"].read_text())
-    for key in ("rms_px", "baseline_m", "K_left", "K_right", "dist_left", "dist_right", "R",
-                "T", "per_view_rms_px", "views_used", "views_skipped", "Q"):
+    for key in (
+        "rms_px",
+        "baseline_m",
+        "K_left",
+        "K_right",
+        "dist_left",
+        "dist_right",
+        "R",
+        "T",
+        "per_view_rms_px",
+        "views_used",
+        "views_skipped",
+        "Q",
+    ):
         assert key in data
     rig = StereoRig.from_json(paths["json"])
     np.testing.assert_allclose(rig.K_left, calib.K_left)
@@ -143,13 +157,36 @@ def test_bad_images(sample_dir, tmp_path):
 
 def test_cli_calibrate_stereo_json(sample_dir, tmp_path, capsys):
     out = tmp_path / "calib"
-    code = main(["calibrate", "stereo", str(sample_dir), "--board", "9x6", "--square", "0.030",
-                 "--out", str(out), "--json"])
+    code = main(
+        [
+            "calibrate",
+            "stereo",
+            str(sample_dir),
+            "--board",
+            "9x6",
+            "--square",
+            "0.030",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     captured = capsys.readouterr().out.strip().splitlines()
     assert code == 0
     data = json.loads(captured[-1])
-    for key in ("rms_px", "baseline_m", "K_left", "K_right", "dist_left", "dist_right", "R",
-                "T", "per_view_rms_px", "views_used", "views_skipped"):
+    for key in (
+        "rms_px",
+        "baseline_m",
+        "K_left",
+        "K_right",
+        "dist_left",
+        "dist_right",
+        "R",
+        "T",
+        "per_view_rms_px",
+        "views_used",
+        "views_skipped",
+    ):
         assert key in data, key
     assert data["rms_px"] <= MAX_RMS_PX
     assert abs(data["baseline_m"] - BOUGUET_BASELINE_M) <= REL_TOL * BOUGUET_BASELINE_M

@@ -58,8 +58,13 @@ def _truth() -> np.ndarray:
 def session_dir(tmp_path_factory) -> Path:
     """A synthetic session: 30 positions, verged rig, 0.8 mm tracker noise, 0.01 image noise."""
     folder = tmp_path_factory.mktemp("session")
-    return write_synthetic_session(folder, _truth(), random_workspace_points(N_POSITIONS, 1),
-                                   rig=synthetic_rig(vergence_deg=6.0), random_state=2)
+    return write_synthetic_session(
+        folder,
+        _truth(),
+        random_workspace_points(N_POSITIONS, 1),
+        rig=synthetic_rig(vergence_deg=6.0),
+        random_state=2,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -101,9 +106,16 @@ def test_done_when_transform_close_to_truth(observed):
 def test_done_when_error_against_n_falls(observed):
     session, obs = observed
     p = obs.pairs
-    curve = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                    n_repeats=20, reference=session.tracker2camera_truth,
-                                    random_state=0)
+    curve = reprojection_error_vs_n(
+        p.tracker,
+        p.camera,
+        p.uv_left,
+        p.uv_right,
+        session.rig,
+        n_repeats=20,
+        reference=session.tracker2camera_truth,
+        random_state=0,
+    )
     assert curve.n.tolist() == list(range(3, N_POSITIONS + 1))
     assert curve.at(25)["mean_px"] < MAX_REPROJECTION_PX_AT_25
     # falls as in Fig. 12: large with 3 points, near the noise floor with all
@@ -121,14 +133,38 @@ def test_done_when_error_against_n_falls(observed):
 def test_error_curve_is_seeded_and_held_out(observed):
     session, obs = observed
     p = obs.pairs
-    a = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                n_values=[3, 10], n_repeats=5, random_state=3)
-    b = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                n_values=[3, 10], n_repeats=5, random_state=3)
+    a = reprojection_error_vs_n(
+        p.tracker,
+        p.camera,
+        p.uv_left,
+        p.uv_right,
+        session.rig,
+        n_values=[3, 10],
+        n_repeats=5,
+        random_state=3,
+    )
+    b = reprojection_error_vs_n(
+        p.tracker,
+        p.camera,
+        p.uv_left,
+        p.uv_right,
+        session.rig,
+        n_values=[3, 10],
+        n_repeats=5,
+        random_state=3,
+    )
     np.testing.assert_array_equal(a.mean_px, b.mean_px)
-    held = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                   n_values=[3, 10, N_POSITIONS], n_repeats=20,
-                                   evaluate="held_out", random_state=3)
+    held = reprojection_error_vs_n(
+        p.tracker,
+        p.camera,
+        p.uv_left,
+        p.uv_right,
+        session.rig,
+        n_values=[3, 10, N_POSITIONS],
+        n_repeats=20,
+        evaluate="held_out",
+        random_state=3,
+    )
     assert held.evaluate == "held_out"
     assert held.mean_px[0] > held.mean_px[1]
     assert a.rotation_deg is None
@@ -145,8 +181,9 @@ def test_error_curve_bad_input(observed):
     with pytest.raises(InputError, match="uv_left of shape"):
         reprojection_error_vs_n(p.tracker, p.camera, p.uv_left[:5], p.uv_right, session.rig)
     with pytest.raises(InputError, match="at least 3 pairs"):
-        reprojection_error_vs_n(p.tracker[:2], p.camera[:2], p.uv_left[:2], p.uv_right[:2],
-                                session.rig)
+        reprojection_error_vs_n(
+            p.tracker[:2], p.camera[:2], p.uv_left[:2], p.uv_right[:2], session.rig
+        )
     nan_tracker = p.tracker.copy()
     nan_tracker[4, 1] = np.nan
     with pytest.raises(InputError, match=r"NaN or inf in 1 rows \(first: row 4\)"):
@@ -161,15 +198,17 @@ def test_reprojection_errors_exact():
     cam = random_workspace_points(10, 5)
     Tinv = np.linalg.inv(T)
     tracker = cam @ Tinv[:3, :3].T + Tinv[:3, 3]
-    e = reprojection_errors(T, tracker, project_points(cam, rig, "left"),
-                            project_points(cam, rig, "right"), rig)
+    e = reprojection_errors(
+        T, tracker, project_points(cam, rig, "left"), project_points(cam, rig, "right"), rig
+    )
     assert e.shape == (10, 2)
     assert e.max() < 1e-9
     # a 1 mm shift along x at depth z moves the left pixel by f * 1e-3 / z
     shifted = T.copy()
     shifted[0, 3] += 0.001
-    e = reprojection_errors(shifted, tracker, project_points(cam, rig, "left"),
-                            project_points(cam, rig, "right"), rig)
+    e = reprojection_errors(
+        shifted, tracker, project_points(cam, rig, "left"), project_points(cam, rig, "right"), rig
+    )
     np.testing.assert_allclose(e[:, 0], 800.0 * 0.001 / cam[:, 2], rtol=1e-3)
 
 
@@ -179,15 +218,17 @@ def test_ransac_drops_wrong_pairs(observed):
     camera = p.camera.copy()
     camera[[2, 11, 20]] += [0.03, -0.02, 0.05]  # three wrong detections
     plain = calibrate_tracker_camera(p.tracker, camera)
-    robust = calibrate_tracker_camera(p.tracker, camera, ransac_threshold_m=0.004,
-                                      random_state=0)
+    robust = calibrate_tracker_camera(p.tracker, camera, ransac_threshold_m=0.004, random_state=0)
     assert sorted(np.flatnonzero(~robust.inlier_mask)) == [2, 11, 20]
     truth = session.tracker2camera_truth
     assert transform_error(robust.tracker2camera, truth)["translation_m"] < MAX_TRANSLATION_M
-    assert transform_error(plain.tracker2camera, truth)["translation_m"] > 2 * transform_error(
-        robust.tracker2camera, truth)["translation_m"]
-    summary = calibration_summary(robust, Pairs(p.tracker, camera, p.uv_left, p.uv_right),
-                                  session.rig, truth)
+    assert (
+        transform_error(plain.tracker2camera, truth)["translation_m"]
+        > 2 * transform_error(robust.tracker2camera, truth)["translation_m"]
+    )
+    summary = calibration_summary(
+        robust, Pairs(p.tracker, camera, p.uv_left, p.uv_right), session.rig, truth
+    )
     assert summary["outliers"] == [2, 11, 20] and summary["n_inliers"] == N_POSITIONS - 3
     assert summary["reprojection"]["mean_px"] < 1.0
     assert summary["truth"]["rotation_deg"] < MAX_ROTATION_DEG
@@ -258,8 +299,10 @@ def test_pairs_csv_round_trip(tmp_path, observed):
 
 def test_pairs_csv_any_column_order_and_extras(tmp_path):
     path = tmp_path / "p.csv"
-    path.write_text("id,camera_z,camera_y,camera_x,tracker_z,tracker_y,tracker_x\n"
-                    "a,1,1,1,0,0,0\nb,1,1,1.1,0,0,0.1\nc,1,1.1,1,0,0.1,0\n")
+    path.write_text(
+        "id,camera_z,camera_y,camera_x,tracker_z,tracker_y,tracker_x\n"
+        "a,1,1,1,0,0,0\nb,1,1,1.1,0,0,0.1\nc,1,1.1,1,0,0.1,0\n"
+    )
     pairs = read_pairs_csv(path)
     np.testing.assert_allclose(pairs.tracker[1], [0.1, 0, 0])
     np.testing.assert_allclose(pairs.camera[2], [1, 1.1, 1])
@@ -269,14 +312,22 @@ def test_pairs_csv_any_column_order_and_extras(tmp_path):
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        (HEADER + "0,0,0,1,1,1\n0.1,0,nan,1.1,1,1\n0,0.1,0,1,1.1,1\n",
-         r"p\.csv:3: column tracker_z: expected a finite number, got 'nan'"),
-        (HEADER + "0,0,0,1,1,1\n0.1,0,0,1.1,1,inf\n0,0.1,0,1,1.1,1\n",
-         r"p\.csv:3: column camera_z: expected a finite number"),
-        (HEADER + "0,0,0,1,1,1\n0.1,0,zero,1.1,1,1\n0,0.1,0,1,1.1,1\n",
-         r"p\.csv:3: column tracker_z: expected a number \(metres\), got 'zero'"),
-        ("tracker_x,tracker_y,camera_x,camera_y,camera_z\n0,0,1,1,1\n",
-         r"p\.csv:1: header lacks column\(s\) tracker_z"),
+        (
+            HEADER + "0,0,0,1,1,1\n0.1,0,nan,1.1,1,1\n0,0.1,0,1,1.1,1\n",
+            r"p\.csv:3: column tracker_z: expected a finite number, got 'nan'",
+        ),
+        (
+            HEADER + "0,0,0,1,1,1\n0.1,0,0,1.1,1,inf\n0,0.1,0,1,1.1,1\n",
+            r"p\.csv:3: column camera_z: expected a finite number",
+        ),
+        (
+            HEADER + "0,0,0,1,1,1\n0.1,0,zero,1.1,1,1\n0,0.1,0,1,1.1,1\n",
+            r"p\.csv:3: column tracker_z: expected a number \(metres\), got 'zero'",
+        ),
+        (
+            "tracker_x,tracker_y,camera_x,camera_y,camera_z\n0,0,1,1,1\n",
+            r"p\.csv:1: header lacks column\(s\) tracker_z",
+        ),
         (GOOD_ROWS, r"p\.csv:1: header lacks column"),
         (HEADER + "0,0,0,1,1,1\n0.1,0,0,1.1,1\n", r"p\.csv:3: expected 6 fields"),
         (HEADER + "0,0,0,1,1,1\n0.1,0,0,1.1,1,1\n", r"p\.csv: expected at least 3 corr"),
@@ -284,8 +335,11 @@ def test_pairs_csv_any_column_order_and_extras(tmp_path):
         ("", "empty file"),
         (HEADER + "0,0,0,1,1,1\n1,1,1,2,2,2\n2,2,2,3,3,3\n", "tracker points are collinear"),
         (HEADER + "0,0,0,1,1,1\n0,0,0,1,1,1\n0,0,0,1,1,1\n", "coincide"),
-        ("tracker_x,tracker_y,tracker_z,camera_x,camera_y,camera_z,left_u\n"
-         "0,0,0,1,1,1,3\n1,0,0,2,1,1,3\n0,1,0,1,2,1,3\n", "pixel columns must come as all"),
+        (
+            "tracker_x,tracker_y,tracker_z,camera_x,camera_y,camera_z,left_u\n"
+            "0,0,0,1,1,1,3\n1,0,0,2,1,1,3\n0,1,0,1,2,1,3\n",
+            "pixel columns must come as all",
+        ),
         ("tracker_x,tracker_x,tracker_y,tracker_z,camera_x,camera_y,camera_z\n", "duplicate"),
     ],
 )
@@ -314,8 +368,15 @@ def test_pairs_csv_comments_and_blank_lines(tmp_path):
 def test_plot_error_vs_n(tmp_path, observed):
     session, obs = observed
     p = obs.pairs
-    curve = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                    n_values=[3, 5, 10, 30], n_repeats=3)
+    curve = reprojection_error_vs_n(
+        p.tracker,
+        p.camera,
+        p.uv_left,
+        p.uv_right,
+        session.rig,
+        n_values=[3, 5, 10, 30],
+        n_repeats=3,
+    )
     path = plot_error_vs_n(curve, tmp_path / "curve.png")
     img = cv2.imread(str(path))
     assert img is not None and img.shape == (400, 640, 3)
@@ -334,8 +395,9 @@ def test_fingertip_overlay_colours_and_positions():
     index_cam = np.array([[-0.05, -0.03, 0.55], [0.0, 0.0, -0.5]])  # second is behind
     to_tracker = lambda p: p @ Tinv[:3, :3].T + Tinv[:3, 3]  # noqa: E731
     image = np.full((480, 640), 40, np.uint8)
-    drawn, counts = fingertip_overlay(image, to_tracker(thumb_cam), to_tracker(index_cam), T,
-                                      rig, radius_px=3)
+    drawn, counts = fingertip_overlay(
+        image, to_tracker(thumb_cam), to_tracker(index_cam), T, rig, radius_px=3
+    )
     assert drawn.shape == (480, 640, 3) and drawn.dtype == np.uint8
     assert counts == [2, 1]
     for pts, colour in ((thumb_cam[:2], THUMB_BGR), (index_cam[:1], INDEX_BGR)):
@@ -358,8 +420,20 @@ def test_draw_disc_area():
 
 def test_cli_session_json(session_dir, tmp_path, capsys):
     out = tmp_path / "out"
-    rc, stdout, err = _main(["calibrate", "tracker-camera", "--session", str(session_dir),
-                             "--out", str(out), "--json", "--repeats", "5"], capsys)
+    rc, stdout, err = _main(
+        [
+            "calibrate",
+            "tracker-camera",
+            "--session",
+            str(session_dir),
+            "--out",
+            str(out),
+            "--json",
+            "--repeats",
+            "5",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     obj = json.loads(stdout.strip().splitlines()[-1])
     for key in ("R", "t", "tracker2camera", "rms_m", "n_pairs", "n_inliers"):
@@ -368,26 +442,69 @@ def test_cli_session_json(session_dir, tmp_path, capsys):
     assert obj["n_pairs"] == N_POSITIONS
     assert obj["truth"]["translation_m"] < MAX_TRANSLATION_M
     assert obj["error_vs_n"]["n_25"]["mean_px"] < MAX_REPROJECTION_PX_AT_25
-    for name in ("tracker_camera.json", "pairs.csv", "error_vs_n.csv", "error_vs_n.json",
-                 "error_vs_n.png"):
+    for name in (
+        "tracker_camera.json",
+        "pairs.csv",
+        "error_vs_n.csv",
+        "error_vs_n.json",
+        "error_vs_n.png",
+    ):
         assert (out / name).is_file(), name
     assert json.loads((out / "tracker_camera.json").read_text())["n_pairs"] == N_POSITIONS
 
 
 def test_cli_pairs_with_and_without_rig(session_dir, tmp_path, capsys):
     out = tmp_path / "out"
-    assert _main(["calibrate", "tracker-camera", "--session", str(session_dir), "--out",
-                  str(out), "--repeats", "2"], capsys)[0] == 0
-    rc, stdout, err = _main(["calibrate", "tracker-camera", "--pairs", str(out / "pairs.csv"),
-                             "--out", str(tmp_path / "o2"), "--json",
-                             "--ransac-threshold-mm", "4"], capsys)
+    assert (
+        _main(
+            [
+                "calibrate",
+                "tracker-camera",
+                "--session",
+                str(session_dir),
+                "--out",
+                str(out),
+                "--repeats",
+                "2",
+            ],
+            capsys,
+        )[0]
+        == 0
+    )
+    rc, stdout, err = _main(
+        [
+            "calibrate",
+            "tracker-camera",
+            "--pairs",
+            str(out / "pairs.csv"),
+            "--out",
+            str(tmp_path / "o2"),
+            "--json",
+            "--ransac-threshold-mm",
+            "4",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     obj = json.loads(stdout.strip().splitlines()[-1])
     assert obj["n_inliers"] <= obj["n_pairs"] == N_POSITIONS
     assert "reprojection" not in obj and not (tmp_path / "o2" / "error_vs_n.png").exists()
-    rc, stdout, _ = _main(["calibrate", "tracker-camera", "--pairs", str(out / "pairs.csv"),
-                           "--rig", str(session_dir / "rig.json"), "--out",
-                           str(tmp_path / "o3"), "--json", "--repeats", "2"], capsys)
+    rc, stdout, _ = _main(
+        [
+            "calibrate",
+            "tracker-camera",
+            "--pairs",
+            str(out / "pairs.csv"),
+            "--rig",
+            str(session_dir / "rig.json"),
+            "--out",
+            str(tmp_path / "o3"),
+            "--json",
+            "--repeats",
+            "2",
+        ],
+        capsys,
+    )
     assert rc == 0
     obj = json.loads(stdout.strip().splitlines()[-1])
     assert obj["reprojection"]["pixels"] == "detected"
@@ -407,8 +524,9 @@ def test_cli_pairs_with_and_without_rig(session_dir, tmp_path, capsys):
 def test_cli_bad_pairs_exit_2(tmp_path, capsys, text, match):
     path = tmp_path / "p.csv"
     path.write_text(text)
-    rc, stdout, err = _main(["calibrate", "tracker-camera", "--pairs", str(path), "--out",
-                             str(tmp_path / "o")], capsys)
+    rc, stdout, err = _main(
+        ["calibrate", "tracker-camera", "--pairs", str(path), "--out", str(tmp_path / "o")], capsys
+    )
     assert rc == 2
     assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
     import re
@@ -422,8 +540,17 @@ def test_cli_usage_errors(tmp_path, capsys, session_dir):
     assert rc == 2 and "exactly one of --pairs" in err
     rc, _, err = _main(["calibrate", "tracker-camera", "--session", str(tmp_path / "x")], capsys)
     assert rc == 2 and "no such session folder" in err
-    rc, _, err = _main(["calibrate", "tracker-camera", "--session", str(session_dir), "--rig",
-                        str(tmp_path / "r.json")], capsys)
+    rc, _, err = _main(
+        [
+            "calibrate",
+            "tracker-camera",
+            "--session",
+            str(session_dir),
+            "--rig",
+            str(tmp_path / "r.json"),
+        ],
+        capsys,
+    )
     assert rc == 2 and "r.json" in err
 
 
@@ -451,8 +578,14 @@ def test_pipeline_steps(tmp_path, session_dir):
     assert tc["truth"]["rotation_deg"] < MAX_ROTATION_DEG
     assert tc["error_vs_n"]["n_25"]["mean_px"] < MAX_REPROJECTION_PX_AT_25
     assert np.asarray(tc["tracker2camera"]).shape == (4, 4)
-    for name in ("result.json", "manifest.json", "pairs.csv", "tracker_camera.json",
-                 "error_vs_n.csv", "error_vs_n.png"):
+    for name in (
+        "result.json",
+        "manifest.json",
+        "pairs.csv",
+        "tracker_camera.json",
+        "error_vs_n.csv",
+        "error_vs_n.png",
+    ):
         assert (tmp_path / "run" / name).is_file(), name
 
 
@@ -512,8 +645,11 @@ def test_shipped_pipeline_is_valid():
     from pointshape.pipeline import load_pipeline
 
     pipe = load_pipeline(ROOT / "pipelines" / "tracker_camera_calibration.yaml")
-    assert [s.op for s in pipe.steps][:3] == ["detect_markers", "calibrate_tracker_camera",
-                                             "tracker_camera_error_vs_n"]
+    assert [s.op for s in pipe.steps][:3] == [
+        "detect_markers",
+        "calibrate_tracker_camera",
+        "tracker_camera_error_vs_n",
+    ]
 
 
 # --- the shipped simulated session (datasets/wine_bottle/stereo): the main Done-when test ---
@@ -537,9 +673,16 @@ def test_done_when_on_the_shipped_session(shipped):
     err = transform_error(cal.tracker2camera, session.tracker2camera_truth)
     assert err["translation_m"] < MAX_TRANSLATION_M
     assert err["rotation_deg"] < MAX_ROTATION_DEG
-    curve = reprojection_error_vs_n(p.tracker, p.camera, p.uv_left, p.uv_right, session.rig,
-                                    n_repeats=20, reference=session.tracker2camera_truth,
-                                    random_state=0)
+    curve = reprojection_error_vs_n(
+        p.tracker,
+        p.camera,
+        p.uv_left,
+        p.uv_right,
+        session.rig,
+        n_repeats=20,
+        reference=session.tracker2camera_truth,
+        random_state=0,
+    )
     assert curve.at(25)["mean_px"] < MAX_REPROJECTION_PX_AT_25
     # falls as in Fig. 12
     assert curve.at(3)["mean_px"] > curve.at(8)["mean_px"] > curve.at(25)["mean_px"]
@@ -571,8 +714,14 @@ def test_shipped_pipeline_runs(tmp_path):
     # the traces lie on the bottle (image columns ~325-415): 80% of the coloured pixels
     _, xs = np.nonzero(red | blue)
     assert np.percentile(xs, 10) > 300 and np.percentile(xs, 90) < 440
-    for name in ("result.json", "tracker_camera.json", "pairs.csv", "error_vs_n.csv",
-                 "error_vs_n.png", "fingertips_overlay.png"):
+    for name in (
+        "result.json",
+        "tracker_camera.json",
+        "pairs.csv",
+        "error_vs_n.csv",
+        "error_vs_n.png",
+        "fingertips_overlay.png",
+    ):
         assert (tmp_path / "run" / name).is_file()
 
 
@@ -589,11 +738,16 @@ def test_overlay_step_falls_back_to_the_rig_transform(tmp_path, session_dir):
     ctx = RunContext(base_dir=tmp_path, out_dir=out)
     cam = random_workspace_points(10, 4)
     Tinv = np.linalg.inv(_truth())
-    ctx.put_cloud("points", to_cloud(cam @ Tinv[:3, :3].T + Tinv[:3, 3],
-                                     station=np.full(10, 2, np.int32)), "tracker")
+    ctx.put_cloud(
+        "points",
+        to_cloud(cam @ Tinv[:3, :3].T + Tinv[:3, 3], station=np.full(10, 2, np.int32)),
+        "tracker",
+    )
     cv2.imwrite(str(tmp_path / "left.png"), np.full((480, 640), 30, np.uint8))
-    fingertip_overlay_step(ctx, FingertipOverlayParams(
-        image="left.png", cloud="points", rig=str(session_dir / "rig.json")))
+    fingertip_overlay_step(
+        ctx,
+        FingertipOverlayParams(image="left.png", cloud="points", rig=str(session_dir / "rig.json")),
+    )
     overlay = ctx.result["tracker_camera"]["overlay"]
     assert overlay["tracker2camera"] == "rig" and overlay["index_points_drawn"] == 10
     img = cv2.imread(str(out / "fingertips_overlay.png"))

@@ -151,12 +151,28 @@ def test_refuses_to_write_into_input_folder_or_user_folder(
     assert code == 2 and "folder of input" in err and "--allow-input-folder" in err
     assert sorted(p.name for p in data.iterdir()) == ["rec.txt"]
     # Told to: a new folder inside the input's folder is fine, the input itself untouched.
-    code, _, err = _run(capsys, "run", str(foundation_pipeline), "--input", str(data / "rec.txt"),
-                        "--out", str(data / "out"), "--allow-input-folder")
+    code, _, err = _run(
+        capsys,
+        "run",
+        str(foundation_pipeline),
+        "--input",
+        str(data / "rec.txt"),
+        "--out",
+        str(data / "out"),
+        "--allow-input-folder",
+    )
     assert code == 0, err
     assert (data / "out" / "result.json").exists() and (data / "rec.txt").exists()
-    code, _, err = _run(capsys, "run", str(foundation_pipeline), "--input", str(data / "rec.txt"),
-                        "--out", str(data), "--allow-input-folder")
+    code, _, err = _run(
+        capsys,
+        "run",
+        str(foundation_pipeline),
+        "--input",
+        str(data / "rec.txt"),
+        "--out",
+        str(data),
+        "--allow-input-folder",
+    )
     assert code == 2 and "not made by pointshape" in err
     mine = tmp_path / "mine"
     mine.mkdir()

@@ -78,10 +78,16 @@ def test_truncated_binary_file_is_an_error_not_garbage(tmp_path, suffix):
 @pytest.mark.parametrize(
     ("name", "text"),
     [
-        ("a.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                  "property float z\nend_header\n0 0 0\n1 1 1\n"),
-        ("a.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\n"
-                  "HEIGHT 1\nPOINTS 3\nDATA ascii\n0 0 0\n1 1 1\n"),
+        (
+            "a.ply",
+            "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n0 0 0\n1 1 1\n",
+        ),
+        (
+            "a.pcd",
+            "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\n"
+            "HEIGHT 1\nPOINTS 3\nDATA ascii\n0 0 0\n1 1 1\n",
+        ),
     ],
 )
 def test_truncated_ascii_file_is_an_error(tmp_path, name, text):

@@ -40,8 +40,9 @@ def test_read_image_missing_names_file(tmp_path):
     assert info.value.path == str(path)
 
 
-@pytest.mark.parametrize("content, message", [(b"", "empty"),
-                                              (b"not an image at all", "cannot decode")])
+@pytest.mark.parametrize(
+    "content, message", [(b"", "empty"), (b"not an image at all", "cannot decode")]
+)
 def test_read_image_unreadable(tmp_path, content, message):
     path = tmp_path / "broken.png"
     path.write_bytes(content)
@@ -62,8 +63,9 @@ def test_write_image_round_trip(tmp_path):
     path = write_image(tmp_path / "sub" / "a.png", img)
     np.testing.assert_array_equal(read_image(path), img)
     img16 = rng.integers(0, 65536, (5, 7), dtype=np.uint16)
-    np.testing.assert_array_equal(read_image(write_image(tmp_path / "b.png", img16),
-                                             "unchanged"), img16)
+    np.testing.assert_array_equal(
+        read_image(write_image(tmp_path / "b.png", img16), "unchanged"), img16
+    )
 
 
 def test_write_image_bad_input(tmp_path):
@@ -153,9 +155,12 @@ def test_read_disparity_errors(tmp_path):
     np.save(tmp_path / "bad.npy", np.zeros((2, 2, 2)))
     with pytest.raises(DataFormatError, match="2-D"):
         read_disparity(tmp_path / "bad.npy")
-    write_image(tmp_path / "c.png", np.dstack([np.zeros((3, 3), np.uint8),
-                                               np.ones((3, 3), np.uint8),
-                                               np.zeros((3, 3), np.uint8)]))
+    write_image(
+        tmp_path / "c.png",
+        np.dstack(
+            [np.zeros((3, 3), np.uint8), np.ones((3, 3), np.uint8), np.zeros((3, 3), np.uint8)]
+        ),
+    )
     with pytest.raises(DataFormatError, match="single-channel"):
         read_disparity(tmp_path / "c.png")
 

@@ -31,16 +31,18 @@ FASTRAK = ROOT / "datasets" / "polhemus_fastrak_wrist" / "user1_cup0.traj"
 STATIONS = {1: "thumb", 2: "index"}
 
 
-def make_recording(n_frames: int = 20, stations=(1, 2), seed: int = 0,
-                   rate: float = 15.0) -> TrackerRecording:
+def make_recording(
+    n_frames: int = 20, stations=(1, 2), seed: int = 0, rate: float = 15.0
+) -> TrackerRecording:
     rng = np.random.default_rng(seed)
     ns = len(stations)
     n = n_frames * ns
     return TrackerRecording(
         station=np.tile(np.asarray(stations), n_frames),
         position=rng.uniform(-0.5, 0.5, (n, 3)),
-        euler_deg=np.column_stack([rng.uniform(-179, 179, n), rng.uniform(-89, 89, n),
-                                   rng.uniform(-179, 179, n)]),
+        euler_deg=np.column_stack(
+            [rng.uniform(-179, 179, n), rng.uniform(-89, 89, n), rng.uniform(-179, 179, n)]
+        ),
         time=np.repeat(np.arange(n_frames) / rate, ns),
         frame=np.repeat(np.arange(n_frames), ns),
     )
@@ -52,18 +54,23 @@ def write(tmp_path: Path, data: bytes, name: str = "rec.txt") -> Path:
     return path
 
 
-GOOD = b"01   1.0000   2.0000   3.0000  10.000  20.000  30.000\r\n" \
-       b"02   4.0000   5.0000   6.0000  40.000  50.000  60.000\r\n"
+GOOD = (
+    b"01   1.0000   2.0000   3.0000  10.000  20.000  30.000\r\n"
+    b"02   4.0000   5.0000   6.0000  40.000  50.000  60.000\r\n"
+)
 
 
 # --------------------------------------------------------------------------- writer
 
 
 def test_write_ascii_exact_device_lines(tmp_path):
-    rec = TrackerRecording(station=np.array([1, 2]),
-                           position=np.array([[0.1, -0.2, 0.3], [-0.01234567, 0.0, 1.5]]),
-                           euler_deg=np.array([[10.0, -20.0, 30.5], [-179.9994, 0.0, 90.0]]),
-                           time=np.zeros(2), frame=np.zeros(2, dtype=int))
+    rec = TrackerRecording(
+        station=np.array([1, 2]),
+        position=np.array([[0.1, -0.2, 0.3], [-0.01234567, 0.0, 1.5]]),
+        euler_deg=np.array([[10.0, -20.0, 30.5], [-179.9994, 0.0, 90.0]]),
+        time=np.zeros(2),
+        frame=np.zeros(2, dtype=int),
+    )
     path = write_liberty_ascii(tmp_path / "a.txt", rec, units="cm")
     assert path.read_bytes() == (
         b"01    10.0000  -20.0000   30.0000    10.000   -20.000    30.500\r\n"
@@ -148,8 +155,9 @@ def test_sample_rate_needed_without_timestamps(tmp_path):
 
 
 def test_flags_and_station_spellings(tmp_path):
-    data = (b"1A  1.0 2.0 3.0 10 20 30\r\n2 1.0 2.0 3.0 10 20 30\r\n"
-            b"01 1 2 3 4 5 6\r\n 2B 1 2 3 4 5 6\n")
+    data = (
+        b"1A  1.0 2.0 3.0 10 20 30\r\n2 1.0 2.0 3.0 10 20 30\r\n01 1 2 3 4 5 6\r\n 2B 1 2 3 4 5 6\n"
+    )
     rec = read_liberty_ascii(write(tmp_path, data), "cm", sample_rate_hz=10)
     assert rec.station.tolist() == [1, 2, 1, 2]
     assert rec.frame.tolist() == [0, 0, 1, 1]
@@ -179,8 +187,9 @@ def test_timestamp_frame_count_and_quaternion(tmp_path):
     path = write_liberty_ascii(tmp_path / "a.txt", rec, "cm", output_list=(2, 7, 8, 9, 1))
     got = read_liberty_ascii(path, "cm", output_list=(2, 7, 8, 9, 1))
     # quaternions written with 6 decimals: the rotation agrees to ~1e-4 rad
-    dq = Rotation.from_euler("ZYX", got.euler_deg, degrees=True).inv() * \
-        Rotation.from_euler("ZYX", rec.euler_deg, degrees=True)
+    dq = Rotation.from_euler("ZYX", got.euler_deg, degrees=True).inv() * Rotation.from_euler(
+        "ZYX", rec.euler_deg, degrees=True
+    )
     assert np.degrees(dq.magnitude()).max() < 0.01
     np.testing.assert_allclose(got.time, np.round(rec.time * 1000) / 1000)
     np.testing.assert_array_equal(got.frame, rec.frame)
@@ -188,8 +197,9 @@ def test_timestamp_frame_count_and_quaternion(tmp_path):
 
 def test_frame_count_without_timestamp_uses_rate(tmp_path):
     data = b"1 0 0 0 0 0 0 100\n2 0 0 0 0 0 0 100\n1 0 0 0 0 0 0 104\n2 0 0 0 0 0 0 104\n"
-    rec = read_liberty_ascii(write(tmp_path, data), "cm", output_list=(2, 4, 9, 1),
-                             sample_rate_hz=240)
+    rec = read_liberty_ascii(
+        write(tmp_path, data), "cm", output_list=(2, 4, 9, 1), sample_rate_hz=240
+    )
     assert rec.frame.tolist() == [0, 0, 1, 1]
     np.testing.assert_allclose(rec.time, [0, 0, 4 / 240, 4 / 240])
 
@@ -202,16 +212,20 @@ def test_euler_quaternion_conversions_inverse():
     np.testing.assert_allclose(q[1], [1, 0, 0, 0])
     np.testing.assert_allclose(liberty.euler_deg_from_quaternion(q), e, atol=1e-9)
     # 90 deg azimuth = rotation about z: w = x... = cos(45), z = sin(45)
-    np.testing.assert_allclose(liberty.quaternion_from_euler_deg([[90, 0, 0]])[0],
-                               [np.sqrt(0.5), 0, 0, np.sqrt(0.5)])
+    np.testing.assert_allclose(
+        liberty.quaternion_from_euler_deg([[90, 0, 0]])[0], [np.sqrt(0.5), 0, 0, np.sqrt(0.5)]
+    )
 
 
 def test_general_path_variable_width(tmp_path):
-    data = (b"1 1.5 -2.25 3 10 20 30\r\n2  1e-2 2.0 +3.0 1.5 -2 3\r\n"
-            b"1\t0.5 0 0 0 0 0\r\n2 7 8 9 1 2 3")  # tabs, exponent, no final CR LF
+    data = (
+        b"1 1.5 -2.25 3 10 20 30\r\n2  1e-2 2.0 +3.0 1.5 -2 3\r\n"
+        b"1\t0.5 0 0 0 0 0\r\n2 7 8 9 1 2 3"
+    )  # tabs, exponent, no final CR LF
     rec = read_liberty_ascii(write(tmp_path, data), "m", sample_rate_hz=1)
-    np.testing.assert_allclose(rec.position, [[1.5, -2.25, 3], [0.01, 2, 3], [0.5, 0, 0],
-                                              [7, 8, 9]])
+    np.testing.assert_allclose(
+        rec.position, [[1.5, -2.25, 3], [0.01, 2, 3], [0.5, 0, 0], [7, 8, 9]]
+    )
     assert rec.frame.tolist() == [0, 0, 1, 1]
 
 
@@ -241,8 +255,9 @@ def test_many_chunks(tmp_path, monkeypatch):
         read_liberty_ascii(bad, "cm", sample_rate_hz=15)
     got = read_liberty_ascii(bad, "cm", sample_rate_hz=15, on_error="skip")
     assert got.n_skipped == 1 and got.skipped_lines == [41] and len(got) == 99
-    np.testing.assert_allclose(got.position, np.delete(rec.position, 40, axis=0),
-                               atol=POS_TOL_M["cm"])
+    np.testing.assert_allclose(
+        got.position, np.delete(rec.position, 40, axis=0), atol=POS_TOL_M["cm"]
+    )
 
 
 def test_real_fastrak_poses_round_trip(tmp_path):
@@ -252,16 +267,23 @@ def test_real_fastrak_poses_round_trip(tmp_path):
     assert poses.shape == (290, 4, 4)
     euler = Rotation.from_matrix(poses[:, :3, :3]).as_euler("ZYX", degrees=True)
     n = poses.shape[0]
-    rec = TrackerRecording(station=np.ones(n, dtype=int), position=poses[:, :3, 3],
-                           euler_deg=euler, time=np.arange(n) / 100.0, frame=np.arange(n))
-    got = read_liberty_ascii(write_liberty_ascii(tmp_path / "a.txt", rec, "in"), "in",
-                             sample_rate_hz=100)
+    rec = TrackerRecording(
+        station=np.ones(n, dtype=int),
+        position=poses[:, :3, 3],
+        euler_deg=euler,
+        time=np.arange(n) / 100.0,
+        frame=np.arange(n),
+    )
+    got = read_liberty_ascii(
+        write_liberty_ascii(tmp_path / "a.txt", rec, "in"), "in", sample_rate_hz=100
+    )
     np.testing.assert_allclose(got.position, rec.position, atol=POS_TOL_M["in"])
     np.testing.assert_allclose(got.euler_deg, euler, atol=ANGLE_TOL_DEG)
     np.testing.assert_allclose(got.time, rec.time, atol=1e-12)
     assert got.frame.tolist() == list(range(n))  # one station: every line a new frame
-    gotb = read_liberty_binary(write_liberty_binary(tmp_path / "a.bin", rec, "cm"), "cm",
-                               sample_rate_hz=100)
+    gotb = read_liberty_binary(
+        write_liberty_binary(tmp_path / "a.bin", rec, "cm"), "cm", sample_rate_hz=100
+    )
     np.testing.assert_allclose(gotb.position, rec.position, rtol=FLOAT32_REL, atol=1e-9)
     # the wrist moves a metre or more over the table: positions span the table
     assert np.ptp(got.position, axis=0).max() > 0.5
@@ -270,19 +292,22 @@ def test_real_fastrak_poses_round_trip(tmp_path):
 # --------------------------------------------------------------------------- bad ASCII
 
 
-@pytest.mark.parametrize(("data", "line", "match"), [
-    (GOOD + b"hello world\r\n", 3, "first field 'hello' is not a station number"),
-    (GOOD + b"03 1 2 3 4 5 6\r\n", 3, r"unknown station 3: .*1 \(thumb\), 2 \(index\)"),
-    (b"01 1 2 3 4 5\r\n" + GOOD, 1, "expected 6 numbers after the station .* got 5"),
-    (GOOD + b"02 1 2 3 4 5 6 7\r\n", 3, "expected 6 numbers .* got 7"),
-    (GOOD + b"01 1 2 abc 4 5 6\r\n", 3, r"field 4 \(z\) 'abc' is not a number"),
-    (GOOD + b"01 1 2 3 nan 5 6\r\n", 3, r"field 5 \(azimuth\) is nan \(expected a finite"),
-    (GOOD + b"01 1 2 3 4 5 inf\r\n", 3, r"field 7 \(roll\) is inf"),
-    (GOOD + b"01 1 2 3 4 5 1e999\r\n", 3, r"roll\) is inf"),
-    (GOOD + b"1AB 1 2 3 4 5 6\r\n", 3, "not a station number"),
-    (GOOD + b"0 1 2 3 4 5 6\r\n", 3, "station 0 is not a station number"),
-    (GOOD + b"01 1 2 3 4 5 \xff\r\n", 3, "not ASCII"),
-])
+@pytest.mark.parametrize(
+    ("data", "line", "match"),
+    [
+        (GOOD + b"hello world\r\n", 3, "first field 'hello' is not a station number"),
+        (GOOD + b"03 1 2 3 4 5 6\r\n", 3, r"unknown station 3: .*1 \(thumb\), 2 \(index\)"),
+        (b"01 1 2 3 4 5\r\n" + GOOD, 1, "expected 6 numbers after the station .* got 5"),
+        (GOOD + b"02 1 2 3 4 5 6 7\r\n", 3, "expected 6 numbers .* got 7"),
+        (GOOD + b"01 1 2 abc 4 5 6\r\n", 3, r"field 4 \(z\) 'abc' is not a number"),
+        (GOOD + b"01 1 2 3 nan 5 6\r\n", 3, r"field 5 \(azimuth\) is nan \(expected a finite"),
+        (GOOD + b"01 1 2 3 4 5 inf\r\n", 3, r"field 7 \(roll\) is inf"),
+        (GOOD + b"01 1 2 3 4 5 1e999\r\n", 3, r"roll\) is inf"),
+        (GOOD + b"1AB 1 2 3 4 5 6\r\n", 3, "not a station number"),
+        (GOOD + b"0 1 2 3 4 5 6\r\n", 3, "station 0 is not a station number"),
+        (GOOD + b"01 1 2 3 4 5 \xff\r\n", 3, "not ASCII"),
+    ],
+)
 def test_bad_lines_name_file_and_line(tmp_path, data, line, match):
     path = write(tmp_path, data)
     with pytest.raises(DataFormatError, match=match) as info:
@@ -325,18 +350,24 @@ def test_one_sensor_only(tmp_path):
 
 
 def test_skip_counts_bad_lines(tmp_path):
-    data = (GOOD + b"hello\r\n" + b"01 1 2 3 nan 5 6\r\n" + b"03 1 2 3 4 5 6\r\n"
-            + b"02 1 2 3\r\n" + GOOD)
-    rec = read_liberty_ascii(write(tmp_path, data), "cm", stations=STATIONS,
-                             on_error="skip", sample_rate_hz=15)
+    data = (
+        GOOD
+        + b"hello\r\n"
+        + b"01 1 2 3 nan 5 6\r\n"
+        + b"03 1 2 3 4 5 6\r\n"
+        + b"02 1 2 3\r\n"
+        + GOOD
+    )
+    rec = read_liberty_ascii(
+        write(tmp_path, data), "cm", stations=STATIONS, on_error="skip", sample_rate_hz=15
+    )
     assert rec.n_skipped == 4 and rec.skipped_lines == [3, 4, 5, 6]
     assert len(rec) == 4 and rec.frame.tolist() == [0, 0, 1, 1]
 
 
 def test_skip_with_everything_bad(tmp_path):
     with pytest.raises(DataFormatError, match="all 2 lines were skipped"):
-        read_liberty_ascii(write(tmp_path, b"x\r\ny\r\n"), "cm", on_error="skip",
-                           sample_rate_hz=15)
+        read_liberty_ascii(write(tmp_path, b"x\r\ny\r\n"), "cm", on_error="skip", sample_rate_hz=15)
 
 
 def test_bad_options(tmp_path):
@@ -349,8 +380,11 @@ def test_bad_options(tmp_path):
         read_liberty_ascii(path, "cm", output_list=(2, 4, 4), sample_rate_hz=15)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                   HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=150,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(st.binary(max_size=400))
 def test_arbitrary_bytes_raise_only_pointshape_errors(tmp_path, data):
     path = write(tmp_path, data, "fuzz.txt")
@@ -364,14 +398,20 @@ def test_arbitrary_bytes_raise_only_pointshape_errors(tmp_path, data):
 
 _LINE = st.builds(
     lambda s, f, vals: f"{s:02d}{f}" + "".join(f" {v:9.4f}" for v in vals) + "\r\n",
-    st.integers(1, 3), st.sampled_from([" ", "A"]),
-    st.lists(st.floats(-999, 999, allow_nan=False), min_size=6, max_size=6))
+    st.integers(1, 3),
+    st.sampled_from([" ", "A"]),
+    st.lists(st.floats(-999, 999, allow_nan=False), min_size=6, max_size=6),
+)
 
 
-@settings(max_examples=100, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.lists(_LINE, min_size=1, max_size=12), st.integers(0, 10_000),
-       st.sampled_from(list(b" -+.0123456789eA\t\r\n,x")))
+@settings(
+    max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    st.lists(_LINE, min_size=1, max_size=12),
+    st.integers(0, 10_000),
+    st.sampled_from(list(b" -+.0123456789eA\t\r\n,x")),
+)
 def test_fast_paths_never_disagree_with_slow_path(tmp_path, lines, where, byte):
     """Mutate one byte of a device-like file: whatever the fast paths accept, they read
     exactly as the line-by-line parser does."""
@@ -381,8 +421,10 @@ def test_fast_paths_never_disagree_with_slow_path(tmp_path, lines, where, byte):
     layout = liberty._layout((2, 4, 1))
     path = Path("x")
     slow = liberty._parse_slow(data, 1, layout, path, None, "skip")
-    for fast in (liberty._parse_fixed_width(data, layout, data.count(b"\n")),
-                 liberty._parse_general(data, layout)):
+    for fast in (
+        liberty._parse_fixed_width(data, layout, data.count(b"\n")),
+        liberty._parse_general(data, layout),
+    ):
         if fast is None:
             continue
         loc = np.arange(1, fast[0].shape[0] + 1)
@@ -421,41 +463,46 @@ def test_binary_bad_magic(tmp_path):
 
 def test_binary_truncated(tmp_path):
     data = _binary(tmp_path)[:-5]
-    with pytest.raises(DataFormatError, match="truncated record: 27 bytes left, expected 32") \
-            as info:
+    with pytest.raises(
+        DataFormatError, match="truncated record: 27 bytes left, expected 32"
+    ) as info:
         read_liberty_binary(write(tmp_path, data, "b.bin"), "cm", sample_rate_hz=15)
     assert info.value.offset == 5 * 32
     with pytest.raises(DataFormatError, match="truncated record header"):
-        read_liberty_binary(write(tmp_path, _binary(tmp_path) + b"LY", "c.bin"), "cm",
-                            sample_rate_hz=15)
+        read_liberty_binary(
+            write(tmp_path, _binary(tmp_path) + b"LY", "c.bin"), "cm", sample_rate_hz=15
+        )
 
 
 def test_binary_size_mismatch(tmp_path):
     data = _binary(tmp_path)
     with pytest.raises(DataFormatError, match="payload size 24 bytes does not match") as info:
-        read_liberty_binary(write(tmp_path, data, "b.bin"), "cm", output_list=(2, 7),
-                            sample_rate_hz=15)
+        read_liberty_binary(
+            write(tmp_path, data, "b.bin"), "cm", output_list=(2, 7), sample_rate_hz=15
+        )
     assert info.value.offset == 0
 
 
 def test_binary_nan_and_unknown_station(tmp_path):
     data = bytearray(_binary(tmp_path))
-    data[32 + 8:32 + 12] = struct.pack("<f", float("nan"))
+    data[32 + 8 : 32 + 12] = struct.pack("<f", float("nan"))
     with pytest.raises(DataFormatError, match=r"field 2 \(x\) is nan") as info:
         read_liberty_binary(write(tmp_path, bytes(data), "b.bin"), "cm", sample_rate_hz=15)
     assert info.value.offset == 32
     data = bytearray(_binary(tmp_path))
     data[2] = 7
     with pytest.raises(DataFormatError, match="unknown station 7"):
-        read_liberty_binary(write(tmp_path, bytes(data), "c.bin"), "cm", stations=STATIONS,
-                            sample_rate_hz=15)
+        read_liberty_binary(
+            write(tmp_path, bytes(data), "c.bin"), "cm", stations=STATIONS, sample_rate_hz=15
+        )
 
 
 def test_binary_skip_resyncs(tmp_path):
     good = _binary(tmp_path, 4)
     data = good[:64] + b"\x00garbage" + good[64:]
-    rec = read_liberty_binary(write(tmp_path, data, "b.bin"), "cm", on_error="skip",
-                              sample_rate_hz=15)
+    rec = read_liberty_binary(
+        write(tmp_path, data, "b.bin"), "cm", on_error="skip", sample_rate_hz=15
+    )
     assert len(rec) == 8 and rec.n_skipped == 1 and rec.skipped_lines == [64]
 
 

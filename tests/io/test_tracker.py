@@ -32,20 +32,29 @@ POS_TOL_M = 0.5e-4 * 0.01  # cm files: 0.0001 cm resolution
 def make_recording(n_frames: int = 10) -> TrackerRecording:
     rng = np.random.default_rng(7)
     n = 2 * n_frames
-    return TrackerRecording(station=np.tile([1, 2], n_frames),
-                            position=rng.uniform(-0.3, 0.3, (n, 3)),
-                            euler_deg=rng.uniform(-80, 80, (n, 3)),
-                            time=np.repeat(np.arange(n_frames) / 15.0, 2),
-                            frame=np.repeat(np.arange(n_frames), 2))
+    return TrackerRecording(
+        station=np.tile([1, 2], n_frames),
+        position=rng.uniform(-0.3, 0.3, (n, 3)),
+        euler_deg=rng.uniform(-80, 80, (n, 3)),
+        time=np.repeat(np.arange(n_frames) / 15.0, 2),
+        frame=np.repeat(np.arange(n_frames), 2),
+    )
 
 
 # --------------------------------------------------------------------------- dispatch
 
 
-@pytest.mark.parametrize(("name", "fmt"), [
-    ("a.txt", "liberty-ascii"), ("a.LIBERTY", "liberty-ascii"), ("a.asc", "liberty-ascii"),
-    ("a.bin", "liberty-binary"), ("a.lyb", "liberty-binary"), ("a.csv", "csv"),
-])
+@pytest.mark.parametrize(
+    ("name", "fmt"),
+    [
+        ("a.txt", "liberty-ascii"),
+        ("a.LIBERTY", "liberty-ascii"),
+        ("a.asc", "liberty-ascii"),
+        ("a.bin", "liberty-binary"),
+        ("a.lyb", "liberty-binary"),
+        ("a.csv", "csv"),
+    ],
+)
 def test_format_of_suffix(name, fmt):
     assert format_of(name) == fmt
 
@@ -57,9 +66,11 @@ def test_format_of_unknown_suffix():
 
 def test_read_tracker_dispatches_each_format(tmp_path):
     rec = make_recording()
-    paths = [write_liberty_ascii(tmp_path / "a.txt", rec, "cm"),
-             write_liberty_binary(tmp_path / "a.lyb", rec, "cm"),
-             write_tracker_csv(tmp_path / "a.csv", rec, "cm")]
+    paths = [
+        write_liberty_ascii(tmp_path / "a.txt", rec, "cm"),
+        write_liberty_binary(tmp_path / "a.lyb", rec, "cm"),
+        write_tracker_csv(tmp_path / "a.csv", rec, "cm"),
+    ]
     for path in paths:
         got = read_tracker(path, units="cm", sample_rate_hz=15)
         np.testing.assert_allclose(got.position, rec.position, atol=1e-6, err_msg=str(path))
@@ -116,7 +127,8 @@ def test_shipped_device_config():
 
 def test_device_config_errors_name_file_line_key(tmp_path):
     path = tmp_path / "dev.yaml"
-    path.write_text(textwrap.dedent("""\
+    path.write_text(
+        textwrap.dedent("""\
         units: furlong
         output_list: [2, 5, 1]
         sample_rate_hz: -3
@@ -124,14 +136,22 @@ def test_device_config_errors_name_file_line_key(tmp_path):
         tracker2world: [[1, 0, 0, 0], [0, 2, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
         sensor_offset_m: [0, 0, 8]
         colour: red
-        """))
+        """)
+    )
     with pytest.raises(ConfigError) as info:
         load_device_config(path)
     problems = info.value.problems
     text = "\n".join(problems)
     assert len(problems) == 7, text
-    for line, key in [(1, "units"), (2, "output_list"), (3, "sample_rate_hz"), (4, "stations"),
-                      (5, "tracker2world"), (6, "sensor_offset_m"), (7, "colour")]:
+    for line, key in [
+        (1, "units"),
+        (2, "output_list"),
+        (3, "sample_rate_hz"),
+        (4, "stations"),
+        (5, "tracker2world"),
+        (6, "sensor_offset_m"),
+        (7, "colour"),
+    ]:
         assert any(p.startswith(f"{path}:{line}: {key}") for p in problems), (key, text)
     assert "unknown item(s) [5]" in text and "unknown key" in text and "not a few mm" in text
 
@@ -147,8 +167,9 @@ def test_device_config_missing_file(tmp_path):
 def _pipeline(tmp_path, extra: str = "", device: Path = SHIPPED) -> Path:
     path = tmp_path / "pipelines" / "p.yaml"
     path.parent.mkdir(exist_ok=True)
-    text = ("name: trk\nsteps:\n  - op: read_tracker\n"
-            f"    device: {device}\n    sample_rate_hz: 15\n")
+    text = (
+        f"name: trk\nsteps:\n  - op: read_tracker\n    device: {device}\n    sample_rate_hz: 15\n"
+    )
     path.write_text(text + textwrap.indent(extra, "  ") + "\n")
     return path
 
@@ -161,9 +182,12 @@ def test_step_reads_into_world_cloud(tmp_path):
     dev = tmp_path / "dev.yaml"
     T = np.eye(4)
     T[:3, 3] = [1.0, 2.0, 3.0]
-    dev.write_text(SHIPPED.read_text().replace("[1.0, 0.0, 0.0, 0.0]", "[1.0, 0.0, 0.0, 1.0]")
-                   .replace("[0.0, 1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0, 2.0]")
-                   .replace("[0.0, 0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0, 3.0]"))
+    dev.write_text(
+        SHIPPED.read_text()
+        .replace("[1.0, 0.0, 0.0, 0.0]", "[1.0, 0.0, 0.0, 1.0]")
+        .replace("[0.0, 1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0, 2.0]")
+        .replace("[0.0, 0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0, 3.0]")
+    )
     pipe = load_pipeline(_pipeline(tmp_path, "- op: export_cloud\n  formats: [ply]", dev))
     report = run_pipeline(pipe, tmp_path / "out", input_path=data, units="cm")
     from pointshape.io.clouds import read_cloud
@@ -188,8 +212,9 @@ def test_step_cloud_attributes_and_offset(tmp_path):
     rec = make_recording()
     path = write_liberty_ascii(tmp_path / "rec.txt", rec, "in")
     ctx = RunContext(base_dir=tmp_path, out_dir=tmp_path / "out", input_path=path)
-    read_tracker(ctx, ReadTrackerParams(device=str(SHIPPED), sensor_offset_m=[0, 0, 0.01],
-                                        output="touch"))
+    read_tracker(
+        ctx, ReadTrackerParams(device=str(SHIPPED), sensor_offset_m=[0, 0, 0.01], output="touch")
+    )
     pcd = ctx.clouds["touch"]
     attrs = attributes_of(pcd)
     assert attrs["station"].dtype == np.int32 and attrs["station"].shape == (20, 1)

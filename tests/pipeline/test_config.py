@@ -3,8 +3,8 @@ import textwrap
 import pytest
 
 from pointshape.errors import ConfigError
+from pointshape.io.yamlio import load_yaml
 from pointshape.pipeline import apply_override, load_pipeline
-from pointshape.pipeline.yamlio import load_yaml
 
 
 def _write(tmp_path, text):
@@ -14,21 +14,26 @@ def _write(tmp_path, text):
 
 
 def test_valid_pipeline_loads(tmp_path):
-    p = _write(tmp_path, """\
+    p = _write(
+        tmp_path,
+        """\
         name: demo
         steps:
           - op: filter_outliers
             std_ratio: 3.0
           - op: export_cloud
             formats: [ply]
-        """)
+        """,
+    )
     pipe = load_pipeline(p)
     assert [s.op for s in pipe.steps] == ["filter_outliers", "export_cloud"]
     assert pipe.steps[0].std_ratio == 3.0
 
 
 def test_all_errors_at_once_with_file_line_and_key(tmp_path):
-    p = _write(tmp_path, """\
+    p = _write(
+        tmp_path,
+        """\
         name: demo
         steps:
           - op: filter_outliers
@@ -37,7 +42,8 @@ def test_all_errors_at_once_with_file_line_and_key(tmp_path):
           - op: no_such_step
           - op: export_cloud
             formats: [ply, stl]
-        """)
+        """,
+    )
     with pytest.raises(ConfigError) as info:
         load_pipeline(p)
     problems = info.value.problems
@@ -50,12 +56,15 @@ def test_all_errors_at_once_with_file_line_and_key(tmp_path):
 
 
 def test_wrong_type_and_missing_steps(tmp_path):
-    p = _write(tmp_path, """\
+    p = _write(
+        tmp_path,
+        """\
         name: demo
         steps:
           - op: filter_outliers
             nb_neighbors: many
-        """)
+        """,
+    )
     with pytest.raises(ConfigError, match=r"p.yaml:4: steps.0.nb_neighbors: .*integer"):
         load_pipeline(p)
     p = _write(tmp_path, "name: demo\n")
@@ -83,8 +92,6 @@ def test_bad_yaml(tmp_path, text, message):
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="file not found"):
         load_pipeline(tmp_path / "nope.yaml")
-
-
 
 
 def test_overrides_by_op_id_and_index(tmp_path):

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from pointshape.errors import ConfigError, DataFormatError
+from pointshape.io.yamlio import load_mapping
 from pointshape.pipeline import run_pipeline
 from pointshape.pipeline.config import load_pipeline, parse_pipeline
-from pointshape.pipeline.yamlio import load_mapping
 
 ROOT = Path(__file__).resolve().parents[2]
 PIPELINES = ROOT / "pipelines"
@@ -71,8 +71,12 @@ def test_wine_bottle_pipeline(tmp_path):
 def test_tactile_shape_is_neutral(tmp_path):
     # no sensor offset: the fingernail sensors ride 6 mm above the skin, so radii grow by it
     pipe = without_renders("tactile_shape.yaml")
-    report = run_pipeline(pipe, tmp_path / "run", input_path=DATASETS / "objects" / "tilted_can"
-                          / "recording.txt", units="cm")
+    report = run_pipeline(
+        pipe,
+        tmp_path / "run",
+        input_path=DATASETS / "objects" / "tilted_can" / "recording.txt",
+        units="cm",
+    )
     (can,) = report.result["primitives"]
     assert report.result["sensor_offset_m"] is None
     assert can["type"] == "cylinder"
@@ -119,9 +123,13 @@ def test_read_cloud_units_and_crop(tmp_path):
     pts = np.random.default_rng(0).uniform(0, 100, (500, 3))  # centimetres
     (tmp_path / "in").mkdir()
     np.savetxt(tmp_path / "in" / "scan.xyz", pts)
-    data = {"name": "t", "steps": [
-        {"op": "read_cloud", "units": "cm", "crop_max": [0.5, 2.0, 2.0], "voxel_size": 0.02},
-        {"op": "export_cloud", "formats": ["xyz"]}]}
+    data = {
+        "name": "t",
+        "steps": [
+            {"op": "read_cloud", "units": "cm", "crop_max": [0.5, 2.0, 2.0], "voxel_size": 0.02},
+            {"op": "export_cloud", "formats": ["xyz"]},
+        ],
+    }
     pipe = parse_pipeline(data, tmp_path / "t.yaml")
     report = run_pipeline(pipe, tmp_path / "run", input_path=tmp_path / "in" / "scan.xyz")
     out = np.loadtxt(report.out_dir / "points.xyz")
@@ -150,9 +158,21 @@ def test_cli_reports_bad_config_in_one_line(tmp_path):
     import sys
 
     proc = subprocess.run(
-        [sys.executable, "-m", "pointshape", "run", str(PIPELINES / "wine_bottle.yaml"),
-         "--out", str(tmp_path / "x"), "--set", "shapes.merge.min_fraction=2"],
-        capture_output=True, text=True, timeout=120)
+        [
+            sys.executable,
+            "-m",
+            "pointshape",
+            "run",
+            str(PIPELINES / "wine_bottle.yaml"),
+            "--out",
+            str(tmp_path / "x"),
+            "--set",
+            "shapes.merge.min_fraction=2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "min_fraction" in proc.stderr and "Traceback" not in proc.stderr
 

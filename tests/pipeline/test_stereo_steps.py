@@ -15,19 +15,24 @@ from pointshape.pipeline import load_pipeline, parse_pipeline, run_pipeline
 
 
 def test_stereo_calibration_pipeline(pipelines_dir, tmp_path):
-    report = run_pipeline(load_pipeline(pipelines_dir / "stereo_calibration.yaml"),
-                          tmp_path / "run")
+    report = run_pipeline(
+        load_pipeline(pipelines_dir / "stereo_calibration.yaml"), tmp_path / "run"
+    )
     out = report.out_dir
     res = report.result["stereo_calibration"]
     assert res["rms_px"] <= 0.65
     assert abs(res["baseline_m"] - 0.0998) <= 0.01 * 0.0998
     assert len(res["views_used"]) == 13
-    for name in ("stereo_calibration.yml", "stereo_calibration.json", "rectified_pair.png",
-                 "result.json", "manifest.json"):
+    for name in (
+        "stereo_calibration.yml",
+        "stereo_calibration.json",
+        "rectified_pair.png",
+        "result.json",
+        "manifest.json",
+    ):
         assert (out / name).is_file(), name
     assert read_image(out / "rectified_pair.png").shape == (480, 1280, 3)
-    assert load_rig(out / "stereo_calibration.json").baseline_m == pytest.approx(
-        res["baseline_m"])
+    assert load_rig(out / "stereo_calibration.json").baseline_m == pytest.approx(res["baseline_m"])
     manifest = json.loads((out / "manifest.json").read_text())
     assert "rectified_pair.png" in manifest["outputs"]
 
@@ -44,8 +49,9 @@ def test_stereo_depth_pipeline_cli(pipelines_dir, tmp_path, capsys):
 
 
 def _pipeline(steps, folder):
-    return parse_pipeline({"name": "t", "input": str(folder), "steps": steps},
-                          source=folder / "p.yaml")
+    return parse_pipeline(
+        {"name": "t", "input": str(folder), "steps": steps}, source=folder / "p.yaml"
+    )
 
 
 def _pair_folder(tmp_path, size=(64, 48), rig_size=None):
@@ -57,19 +63,24 @@ def _pair_folder(tmp_path, size=(64, 48), rig_size=None):
     folder = tmp_path / "pair"
     folder.mkdir()
     write_image(folder / "left.png", img[:, :w])
-    write_image(folder / "right.png", img[:, 8:8 + w])
+    write_image(folder / "right.png", img[:, 8 : 8 + w])
     K = np.array([[100.0, 0, w / 2], [0, 100.0, h / 2], [0, 0, 1]])
     rw, rh = rig_size or size
-    StereoRig((rw, rh), K, np.zeros(5), K, np.zeros(5), np.eye(3), [-0.1, 0, 0],
-              fixation_distance_m=1.5).to_json(folder / "rig.json")
+    StereoRig(
+        (rw, rh), K, np.zeros(5), K, np.zeros(5), np.eye(3), [-0.1, 0, 0], fixation_distance_m=1.5
+    ).to_json(folder / "rig.json")
     return folder
 
 
 def test_read_stereo_to_cloud_in_world(tmp_path):
     folder = _pair_folder(tmp_path)
-    steps = [{"op": "read_stereo", "rectify": False}, {"op": "disparity", "nearest_m": 1.0},
-             {"op": "horopter"}, {"op": "stereo_cloud", "output": "s", "horopter_only": True},
-             {"op": "export_image", "image": "horopter_mask"}]
+    steps = [
+        {"op": "read_stereo", "rectify": False},
+        {"op": "disparity", "nearest_m": 1.0},
+        {"op": "horopter"},
+        {"op": "stereo_cloud", "output": "s", "horopter_only": True},
+        {"op": "export_image", "image": "horopter_mask"},
+    ]
     report = run_pipeline(_pipeline(steps, folder), tmp_path / "out")
     res = report.result["stereo"]
     assert res["disparity"]["median_px"] == pytest.approx(8, abs=0.5)
@@ -85,10 +96,17 @@ def test_step_order_errors(tmp_path):
     with pytest.raises(ConfigError, match="needs the stereo left.*read_stereo"):
         run_pipeline(_pipeline([{"op": "disparity"}], folder), tmp_path / "o1")
     with pytest.raises(ConfigError, match="needs the stereo mask.*horopter"):
-        run_pipeline(_pipeline([{"op": "read_stereo"}, {"op": "disparity",
-                                                        "num_disparities": 16},
-                                {"op": "stereo_cloud", "horopter_only": True}], folder),
-                     tmp_path / "o2")
+        run_pipeline(
+            _pipeline(
+                [
+                    {"op": "read_stereo"},
+                    {"op": "disparity", "num_disparities": 16},
+                    {"op": "stereo_cloud", "horopter_only": True},
+                ],
+                folder,
+            ),
+            tmp_path / "o2",
+        )
     assert not (tmp_path / "o1").exists() and not (tmp_path / "o2").exists()
 
 
@@ -97,15 +115,18 @@ def test_step_bad_input(tmp_path):
     with pytest.raises(DataFormatError, match="images are 64x48 but the rig"):
         run_pipeline(_pipeline([{"op": "read_stereo"}], folder), tmp_path / "o")
     with pytest.raises(DataFormatError, match="missing.png: image not found"):
-        run_pipeline(_pipeline([{"op": "read_stereo", "left": "missing.png"}], folder),
-                     tmp_path / "o")
+        run_pipeline(
+            _pipeline([{"op": "read_stereo", "left": "missing.png"}], folder), tmp_path / "o"
+        )
     write_image(folder / "small.png", np.zeros((10, 10), np.uint8))
     with pytest.raises(DataFormatError, match="differ in size"):
-        run_pipeline(_pipeline([{"op": "read_stereo", "right": "small.png"}], folder),
-                     tmp_path / "o")
+        run_pipeline(
+            _pipeline([{"op": "read_stereo", "right": "small.png"}], folder), tmp_path / "o"
+        )
     with pytest.raises(InputError, match="chessboard was found in both images of 0"):
-        run_pipeline(_pipeline([{"op": "calibrate_stereo"}], folder_with_pairs(tmp_path)),
-                     tmp_path / "o")
+        run_pipeline(
+            _pipeline([{"op": "calibrate_stereo"}], folder_with_pairs(tmp_path)), tmp_path / "o"
+        )
 
 
 def folder_with_pairs(tmp_path):

@@ -18,7 +18,7 @@ from pointshape.sim.training import (
 )
 
 #: Targets and tolerances, in one place.
-PAPER_TARGET = 0.97       # the paper reports 97.53 % over 3000 trials
+PAPER_TARGET = 0.97  # the paper reports 97.53 % over 3000 trials
 EXTENDED_TARGET = 0.995
 POSTERIOR_SUM = 1e-12
 LIKELIHOOD_REPRO = 1e-12  # retrained vs shipped likelihoods
@@ -37,8 +37,10 @@ def extended():
 @pytest.fixture(scope="module")
 def reports():
     """The paper's protocol (3000 trials, fresh seed 1) for both feature sets."""
-    return {kind: evaluate_classifier(ShapeClassifier.load_default(kind), 3000)
-            for kind in ("paper", "extended")}
+    return {
+        kind: evaluate_classifier(ShapeClassifier.load_default(kind), 3000)
+        for kind in ("paper", "extended")
+    }
 
 
 def _noisy(pts, rng, frac=0.02):
@@ -66,7 +68,7 @@ def test_shipped_model_layout(kind):
     for like, counts in zip(clf.likelihoods_, clf.counts_, strict=True):
         assert like.shape == counts.shape == (3, 100, 100)
         np.testing.assert_allclose(like.sum(axis=(1, 2)), 1.0, atol=1e-12)
-        assert (like > 0).all()                                   # Dirichlet smoothing
+        assert (like > 0).all()  # Dirichlet smoothing
     assert int(clf.counts_[0].sum()) == 20000
     # the file holds no pickled object
     with np.load(default_model_path(kind), allow_pickle=False) as z:
@@ -76,8 +78,9 @@ def test_shipped_model_layout(kind):
 @pytest.mark.parametrize("kind", ["paper", "extended"])
 def test_shipped_model_is_reproducible_from_its_seed(kind):
     shipped = ShapeClassifier.load_default(kind)
-    again = ShapeClassifier(kind, n_shapes=shipped.n_shapes_,
-                            random_state=shipped.random_state).fit()
+    again = ShapeClassifier(
+        kind, n_shapes=shipped.n_shapes_, random_state=shipped.random_state
+    ).fit()
     for a, b in zip(again.counts_, shipped.counts_, strict=True):
         np.testing.assert_array_equal(a, b)
     for a, b in zip(again.likelihoods_, shipped.likelihoods_, strict=True):
@@ -141,8 +144,9 @@ def test_save_load_round_trip(tmp_path, paper, clear_shapes):
 
 
 # ----------------------------------------------------------------- the paper's protocol
-@pytest.mark.parametrize(("kind", "target"), [("paper", PAPER_TARGET),
-                                              ("extended", EXTENDED_TARGET)])
+@pytest.mark.parametrize(
+    ("kind", "target"), [("paper", PAPER_TARGET), ("extended", EXTENDED_TARGET)]
+)
 def test_accuracy_targets_over_3000_trials(reports, kind, target):
     report = reports[kind]
     confusion = np.array(report["confusion"])
@@ -255,8 +259,10 @@ def test_real_plane_file(datasets, extended):
 
 
 def test_cli_classify_json(datasets, capsys):
-    files = [datasets / "pcl" / "sac_plane_test.pcd",
-             datasets / "pcl" / "noisy_slice_displaced.pcd"]
+    files = [
+        datasets / "pcl" / "sac_plane_test.pcd",
+        datasets / "pcl" / "noisy_slice_displaced.pcd",
+    ]
     assert main(["classify", *map(str, files), "--json"]) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     assert [r["file"] for r in rows] == list(map(str, files))
@@ -292,12 +298,40 @@ def test_cli_evaluate_json(capsys):
 
 def test_cli_train_and_use_model(tmp_path, capsys):
     out = tmp_path / "small.npz"
-    assert main(["train-classifier", "--shapes", "300", "--seed", "5", "--out", str(out),
-                 "--features", "extended", "--json"]) == 0
+    assert (
+        main(
+            [
+                "train-classifier",
+                "--shapes",
+                "300",
+                "--seed",
+                "5",
+                "--out",
+                str(out),
+                "--features",
+                "extended",
+                "--json",
+            ]
+        )
+        == 0
+    )
     info = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert info["n_shapes"] == 300 and info["seed"] == 5 and out.is_file()
-    assert main(["evaluate", "classifier", "--model", str(out), "--features", "extended",
-                 "--trials", "30"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "classifier",
+                "--model",
+                str(out),
+                "--features",
+                "extended",
+                "--trials",
+                "30",
+            ]
+        )
+        == 0
+    )
     assert "accuracy" in capsys.readouterr().out
     # a model of the other kind is refused with the fix in the message
     assert main(["evaluate", "classifier", "--model", str(out), "--trials", "30"]) == 2

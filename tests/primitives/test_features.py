@@ -12,9 +12,9 @@ from pointshape.primitives.features import check_covariance, segment_features
 from pointshape.sim.training import sample_cylinder, sample_rectangle, sample_sphere
 
 #: Tolerances, in one place.
-EXACT = 1e-12          # closed-form inputs
-SAMPLED = 0.02         # features of 200,000 noise-free uniform samples vs their limits
-INVARIANT = 1e-9       # rigid motion / scaling of the same points
+EXACT = 1e-12  # closed-form inputs
+SAMPLED = 0.02  # features of 200,000 noise-free uniform samples vs their limits
+INVARIANT = 1e-9  # rigid motion / scaling of the same points
 
 N_BIG = 200_000
 # Coefficient of variation of the distance of a whole sphere's points to an axis through its
@@ -75,7 +75,7 @@ def test_extended_features_separate_the_papers_confusions(rng):
     ring = eigen_features(sample_cylinder(5000, 1.0, 0.05, rng), "extended")
     plate = eigen_features(sample_rectangle(5000, 1.0, 1.0, rng), "extended")
     assert abs(sphere[0] - tube[0]) < 0.05 and abs(sphere[1] - tube[1]) < 0.05
-    assert tube[2] > 0.1 > sphere[2]             # cv_radial: the tube's radii vary
+    assert tube[2] > 0.1 > sphere[2]  # cv_radial: the tube's radii vary
     assert abs(ring[0] - plate[0]) < 0.05 and ring[1] < 0.01 and plate[1] < 1e-9
     # cv_axial: the ring is at one distance from its axis (up to the sample centroid's offset)
     assert ring[3] < 0.02 < 0.3 < plate[3]
@@ -86,14 +86,17 @@ def test_invariant_to_rotation_translation_scale(rng):
     R = Rotation.random(random_state=rng).as_matrix()
     moved = 3.7 * pts @ R.T + np.array([1e3, -2e3, 5e2])
     for kind in FEATURE_NAMES:
-        np.testing.assert_allclose(eigen_features(moved, kind), eigen_features(pts, kind),
-                                   atol=INVARIANT)
+        np.testing.assert_allclose(
+            eigen_features(moved, kind), eigen_features(pts, kind), atol=INVARIANT
+        )
 
 
 def test_segment_features_equal_per_cloud_features(rng):
     # ~60 clouds of 10..1500 points: several internal chunks
-    clouds = [sample_sphere(int(n), 1.0, rng) + rng.standard_normal((int(n), 3)) * 0.05
-              for n in rng.integers(MIN_POINTS, 1500, 60)]
+    clouds = [
+        sample_sphere(int(n), 1.0, rng) + rng.standard_normal((int(n), 3)) * 0.05
+        for n in rng.integers(MIN_POINTS, 1500, 60)
+    ]
     for kind in FEATURE_NAMES:
         seg, eig = segment_features(np.concatenate(clouds), [len(c) for c in clouds], kind)
         one = features_of_many(clouds, kind)

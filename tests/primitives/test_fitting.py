@@ -37,14 +37,25 @@ def cylinder_frame(axis):
     return e1, np.cross(axis, e1), axis
 
 
-def cylinder_points(n=600, center=(0.0, 0.1, 0.2), axis=(0.3, 0.2, 0.9), radius=0.033,
-                    height=0.12, noise=NOISE, seed=1, arc=2 * np.pi):
+def cylinder_points(
+    n=600,
+    center=(0.0, 0.1, 0.2),
+    axis=(0.3, 0.2, 0.9),
+    radius=0.033,
+    height=0.12,
+    noise=NOISE,
+    seed=1,
+    arc=2 * np.pi,
+):
     rng = np.random.default_rng(seed)
     e1, e2, a = cylinder_frame(axis)
     th = rng.uniform(0, arc, n)
     t = rng.uniform(-height / 2, height / 2, n)
-    p = (np.asarray(center) + radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
-         + t[:, None] * a)
+    p = (
+        np.asarray(center)
+        + radius * (np.cos(th)[:, None] * e1 + np.sin(th)[:, None] * e2)
+        + t[:, None] * a
+    )
     return p + rng.normal(scale=noise, size=p.shape)
 
 
@@ -174,8 +185,9 @@ def test_cylinder_fast_solver_agrees():
 
 def test_cylinder_axis_hint_and_gate():
     x = cylinder_points()
-    assert fit_cylinder(x, axis0=[0.3, 0.2, 0.9], n_starts=1).radius == pytest.approx(0.033,
-                                                                                     abs=1e-3)
+    assert fit_cylinder(x, axis0=[0.3, 0.2, 0.9], n_starts=1).radius == pytest.approx(
+        0.033, abs=1e-3
+    )
     assert fit_cylinder(sphere_points(), gate=1e-4, solver="fast") is None
 
 

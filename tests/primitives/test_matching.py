@@ -18,7 +18,7 @@ from pointshape.primitives import (
 from pointshape.sim.training import sample_cylinder
 
 #: Tolerances, in one place.
-EXACT = 1e-9           # distances / relative scales for exactly constructed covariances
+EXACT = 1e-9  # distances / relative scales for exactly constructed covariances
 AXIS_DEG_SAMPLED = 2.0  # axis from the covariance of 2,000 noisy points
 
 R_TRUE = Rotation.from_euler("ZYX", [0.3, -0.5, 1.1]).as_matrix()
@@ -38,7 +38,8 @@ def _angle_deg(u, v):
 def test_forstner_known_answers():
     assert forstner_distance(np.diag([np.e, 1, 1]), np.eye(3)) == pytest.approx(1.0, abs=EXACT)
     assert forstner_distance(np.diag([np.e**2, np.e, 1]), np.eye(3)) == pytest.approx(
-        np.sqrt(5.0), abs=EXACT)
+        np.sqrt(5.0), abs=EXACT
+    )
     # a scalar multiple: every ln(lambda) = ln(c)
     assert forstner_distance(4 * np.eye(3), np.eye(3)) == pytest.approx(np.sqrt(3) * np.log(4))
 
@@ -48,9 +49,9 @@ def test_forstner_metric_properties():
     for _ in range(20):
         a, b, c = _spd(rng), _spd(rng), _spd(rng)
         dab = forstner_distance(a, b)
-        assert dab == pytest.approx(forstner_distance(b, a), rel=1e-9)      # symmetric
-        assert forstner_distance(a, a) == pytest.approx(0.0, abs=1e-7)      # zero on equal
-        A = rng.standard_normal((3, 3)) + 3 * np.eye(3)                      # congruence
+        assert dab == pytest.approx(forstner_distance(b, a), rel=1e-9)  # symmetric
+        assert forstner_distance(a, a) == pytest.approx(0.0, abs=1e-7)  # zero on equal
+        A = rng.standard_normal((3, 3)) + 3 * np.eye(3)  # congruence
         assert forstner_distance(A @ a @ A.T, A @ b @ A.T) == pytest.approx(dab, rel=1e-7)
         assert dab <= forstner_distance(a, c) + forstner_distance(c, b) + 1e-9  # triangle
 
@@ -72,12 +73,14 @@ def test_forstner_bad_input(S1, match):
 def test_ideal_covariances():
     np.testing.assert_allclose(ideal_covariance("sphere", (3, 3, 3)), 3.0 * np.eye(3))
     np.testing.assert_allclose(ideal_covariance("cylinder", (2, 2, 6)), np.diag([2, 2, 3.0]))
-    np.testing.assert_allclose(ideal_covariance("plane", (6, 3, 0), noise_floor=0.5),
-                               np.diag([3, 0.75, 0.5]))
+    np.testing.assert_allclose(
+        ideal_covariance("plane", (6, 3, 0), noise_floor=0.5), np.diag([3, 0.75, 0.5])
+    )
     # a cylinder with h = sqrt(6) r has the covariance of a sphere (of radius sqrt(1.5) r)
     R = np.sqrt(1.5)
-    np.testing.assert_allclose(ideal_covariance("cylinder", (1, 1, np.sqrt(6))),
-                               ideal_covariance("sphere", (R, R, R)))
+    np.testing.assert_allclose(
+        ideal_covariance("cylinder", (1, 1, np.sqrt(6))), ideal_covariance("sphere", (R, R, R))
+    )
     with pytest.raises(InputError, match="unknown shape 'cube'"):
         ideal_covariance("cube")
     with pytest.raises(InputError, match="scale"):
@@ -88,8 +91,8 @@ def test_ideal_covariances():
 @pytest.mark.parametrize(
     ("shape", "scale"),
     [
-        ("cylinder", (0.03, 0.03, 0.20)),   # long: axis = largest eigenvector
-        ("cylinder", (0.05, 0.05, 0.02)),   # short: axis = smallest eigenvector
+        ("cylinder", (0.03, 0.03, 0.20)),  # long: axis = largest eigenvector
+        ("cylinder", (0.05, 0.05, 0.02)),  # short: axis = smallest eigenvector
         ("plane", (0.30, 0.10, 0.0)),
         ("sphere", (0.05, 0.05, 0.05)),
     ],
@@ -104,9 +107,9 @@ def test_recovers_rotation_and_scale(shape, scale):
     np.testing.assert_allclose(m.model_covariance(), cov, atol=EXACT * np.abs(cov).max())
     np.testing.assert_allclose(matrix_from_euler_zyx(m.euler_zyx), m.rotation, atol=1e-12)
     assert np.linalg.det(m.rotation) == pytest.approx(1.0)
-    if shape != "sphere":   # the cylinder axis / plane normal, up to sign
+    if shape != "sphere":  # the cylinder axis / plane normal, up to sign
         assert _angle_deg(m.rotation[:, 2], R_TRUE[:, 2]) < 1e-6
-    if shape == "plane":    # a >= b: the long side is the first axis
+    if shape == "plane":  # a >= b: the long side is the first axis
         assert _angle_deg(m.rotation[:, 0], R_TRUE[:, 0]) < 1e-6
 
 
@@ -114,10 +117,10 @@ def test_recovers_rotation_and_scale(shape, scale):
 def test_levenberg_marquardt_converges_from_a_perturbed_start(shape):
     scale = (0.04, 0.04, 0.25) if shape == "cylinder" else (0.3, 0.1, 0.0)
     cov = R_TRUE @ ideal_covariance(shape, scale) @ R_TRUE.T
-    tilt = Rotation.from_euler("ZYX", [0.3, 0.2, -0.25]).as_matrix()     # about 25 degrees
+    tilt = Rotation.from_euler("ZYX", [0.3, 0.2, -0.25]).as_matrix()  # about 25 degrees
     start = (R_TRUE @ tilt, np.array(scale) * 1.5 + 0.01)
     m = match_covariance(cov, shape, init=start)
-    assert m.nfev > 5        # LM did iterate
+    assert m.nfev > 5  # LM did iterate
     assert m.distance == pytest.approx(0.0, abs=1e-7)
     np.testing.assert_allclose(m.scale, scale, rtol=1e-6, atol=1e-9)
     assert _angle_deg(m.rotation[:, 2], R_TRUE[:, 2]) < 1e-4

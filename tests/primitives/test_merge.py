@@ -78,12 +78,15 @@ def board(seed=3, rim=True):
     rng = np.random.default_rng(seed)
     t = np.linspace(0, 60, 900)
     u, v = 0.15 * np.sin(2 * np.pi * t / 7), 0.1 * np.sin(2 * np.pi * t / 23)
-    parts = [np.column_stack([u, v, np.full_like(u, 0.0075)]),
-             np.column_stack([u, v, np.full_like(u, -0.0075)])]
+    parts = [
+        np.column_stack([u, v, np.full_like(u, 0.0075)]),
+        np.column_stack([u, v, np.full_like(u, -0.0075)]),
+    ]
     if rim:
         ru = np.linspace(-0.14, 0.14, 150)
-        parts.append(np.column_stack([ru, np.full_like(ru, 0.1),
-                                      0.006 * np.sin(np.linspace(0, 40, 150))]))
+        parts.append(
+            np.column_stack([ru, np.full_like(ru, 0.1), 0.006 * np.sin(np.linspace(0, 40, 150))])
+        )
     pts = np.vstack(parts) + [0.4, 0.0, 0.1]
     return pts + rng.normal(scale=NOISE, size=pts.shape)
 
@@ -161,7 +164,7 @@ def test_stray_points_on_a_surface_extension_are_trimmed():
     labels = oversegment(xx, 12)
     m = PrimitiveMerger().fit(xx, labels)
     assert abs(m.primitives_[0].height - 0.11) < 5e-3
-    assert np.all(m.labels_[len(x):] == -1)
+    assert np.all(m.labels_[len(x) :] == -1)
 
 
 def test_reproducible():
@@ -196,8 +199,14 @@ def test_coverages_known_answers():
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     assert sphere_coverage(d, s) == pytest.approx(1.0)
     assert sphere_coverage(d[d[:, 2] > 0], s) == pytest.approx(0.5)
-    c = Primitive(type="cylinder", center=np.zeros(3), axis=np.array([0, 0, 1.0]), radius=1.0,
-                  height=1.0, frame=np.eye(3))
+    c = Primitive(
+        type="cylinder",
+        center=np.zeros(3),
+        axis=np.array([0, 0, 1.0]),
+        radius=1.0,
+        height=1.0,
+        frame=np.eye(3),
+    )
     th = np.random.default_rng(1).uniform(0, np.pi / 2, 5000)
     quarter = np.column_stack([np.cos(th), np.sin(th), np.zeros_like(th)])
     assert cylinder_coverage(quarter, c) == pytest.approx(0.25)

@@ -20,13 +20,30 @@ def _frame(axis):
 
 
 SPHERE = Primitive(type="sphere", center=np.array([0.1, 0.2, 0.3]), radius=0.05)
-CYLINDER = Primitive(type="cylinder", center=np.array([0.4, 0.0, 0.1]),
-                     axis=_frame([0.3, 0.0, 1.0])[:, 2], radius=0.03, height=0.12,
-                     frame=_frame([0.3, 0.0, 1.0]))
-BOARD = Primitive(type="plane", center=np.array([0.0, 0.0, 0.1]), normal=np.array([0, 0, 1.0]),
-                  extent=(0.3, 0.2), thickness=0.015, frame=np.eye(3))
-FACE = Primitive(type="plane", center=np.zeros(3), normal=np.array([0, 0, 1.0]),
-                 extent=(0.3, 0.2), thickness=0.0, frame=np.eye(3))
+CYLINDER = Primitive(
+    type="cylinder",
+    center=np.array([0.4, 0.0, 0.1]),
+    axis=_frame([0.3, 0.0, 1.0])[:, 2],
+    radius=0.03,
+    height=0.12,
+    frame=_frame([0.3, 0.0, 1.0]),
+)
+BOARD = Primitive(
+    type="plane",
+    center=np.array([0.0, 0.0, 0.1]),
+    normal=np.array([0, 0, 1.0]),
+    extent=(0.3, 0.2),
+    thickness=0.015,
+    frame=np.eye(3),
+)
+FACE = Primitive(
+    type="plane",
+    center=np.zeros(3),
+    normal=np.array([0, 0, 1.0]),
+    extent=(0.3, 0.2),
+    thickness=0.0,
+    frame=np.eye(3),
+)
 
 
 @pytest.mark.parametrize("prim", [SPHERE, CYLINDER, BOARD, FACE], ids=lambda p: p.type)
@@ -97,8 +114,9 @@ def test_bad_input(tmp_path):
     with pytest.raises(InputError, match="radius must be a positive number"):
         primitive_mesh(Primitive(type="sphere", center=np.zeros(3), radius=-1.0))
     with pytest.raises(InputError, match="height"):
-        primitive_mesh(Primitive(type="cylinder", center=np.zeros(3), radius=0.01,
-                                 axis=np.array([0, 0, 1.0])))
+        primitive_mesh(
+            Primitive(type="cylinder", center=np.zeros(3), radius=0.01, axis=np.array([0, 0, 1.0]))
+        )
     with pytest.raises(InputError, match="extent"):
         primitive_mesh(Primitive(type="plane", center=np.zeros(3), normal=np.array([0, 0, 1.0])))
     with pytest.raises(InputError, match="resolution"):

@@ -35,8 +35,9 @@ def contact_cloud(name: str, offset: bool = True) -> tuple[np.ndarray, dict]:
     folder = _folder(name)
     truth = json.loads((folder / "truth.json").read_text())
     rec = read_tracker(folder / "recording.txt", units="cm")
-    pcd = recording_to_cloud(rec, np.asarray(truth["tracker2world"]),
-                             truth["sensor_offset_m"] if offset else None)
+    pcd = recording_to_cloud(
+        rec, np.asarray(truth["tracker2world"]), truth["sensor_offset_m"] if offset else None
+    )
     return points_of(pcd), truth
 
 
@@ -63,8 +64,9 @@ def test_retrieves_the_truth(results, name):
     res, truth, _ = results(name)
     want = [p for p in truth["primitives"] if p["retrievable"]]
     got = res.primitives
-    assert sorted(p.type for p in got) == sorted(p["type"] for p in want), \
+    assert sorted(p.type for p in got) == sorted(p["type"] for p in want), (
         f"{name}: got {[p.type for p in got]}, want {[p['type'] for p in want]}"
+    )
     for w in want:
         # the retrieved primitive of that type nearest to the true centre
         cands = [p for p in got if p.type == w["type"]]
@@ -114,8 +116,20 @@ def test_result_contract(results):
     assert set(np.unique(res.labels_)) == {-1, 0, 1}
     body = json.loads(json.dumps(res.to_json(), allow_nan=False))
     assert body["n_points"] == len(pts)
-    keys = {"type", "center", "radius", "rotation", "euler_zyx", "scale", "posterior",
-            "distances", "n_points", "std_errors", "components", "rms"}
+    keys = {
+        "type",
+        "center",
+        "radius",
+        "rotation",
+        "euler_zyx",
+        "scale",
+        "posterior",
+        "distances",
+        "n_points",
+        "std_errors",
+        "components",
+        "rms",
+    }
     for p in body["primitives"]:
         assert keys <= set(p)
         assert set(p["posterior"]) == set(p["distances"]) == {"sphere", "cylinder", "plane"}
@@ -125,7 +139,8 @@ def test_result_contract(results):
         assert p["components"] and all(isinstance(c, int) for c in p["components"])
         if p["type"] == "cylinder":
             assert {"axis", "height"} <= set(p) and {"radius", "axis_deg", "center"} <= set(
-                p["std_errors"])
+                p["std_errors"]
+            )
             assert np.linalg.norm(p["axis"]) == pytest.approx(1.0)
     cyl = next(p for p in res.primitives if p.type == "cylinder")
     assert cyl.std_errors["radius"] < 1e-4 and cyl.std_errors["axis_deg"] < 0.5

@@ -54,8 +54,9 @@ def test_robust_bounds_ignores_far_outliers():
 def test_frame_view_fits_and_fills(view):
     cam = frame_view(BOTTLE, view, 1280, 960, fill=0.85, trim=0.0)
     lo, hi = BOTTLE.min(0), BOTTLE.max(0)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
     uv = cam.project(corners)
     # every corner inside the frame, and the box touches the 85 % fill on one axis
     rel = np.abs(uv - [cam.K[0, 2], cam.K[1, 2]]) / [640.0, 480.0]

@@ -26,8 +26,7 @@ def test_station_colors_thumb_red_index_blue():
 
 
 def test_station_accepts_column_and_float_integers():
-    np.testing.assert_allclose(colors_by_station(np.array([[1.0], [2.0]])),
-                               [THUMB_RGB, INDEX_RGB])
+    np.testing.assert_allclose(colors_by_station(np.array([[1.0], [2.0]])), [THUMB_RGB, INDEX_RGB])
 
 
 @pytest.mark.parametrize("bad", [[1.5, 2.0], np.zeros((3, 2)), ["a", "b"], [np.nan]])
@@ -53,8 +52,9 @@ def test_height_low_dark_high_bright():
     c = colors_by_height(pts)
     assert c.shape == (3, 3)
     assert c[0].sum() < c[2].sum()  # viridis: dark purple to yellow
-    np.testing.assert_allclose(colors_by_height(np.zeros((4, 3))), np.tile(c[1:2], (4, 1)),
-                               atol=0.02)  # flat -> middle colour
+    np.testing.assert_allclose(
+        colors_by_height(np.zeros((4, 3))), np.tile(c[1:2], (4, 1)), atol=0.02
+    )  # flat -> middle colour
 
 
 def test_colors_for_missing_attribute_names_what_exists():

@@ -35,8 +35,14 @@ def _bottle_trace(n=1500):
 def _quad(center, half, color):
     """A camera-facing square (both windings) in the z = const plane, as a mesh spec."""
     x, y, z = center
-    v = np.array([[x - half, y - half, z], [x + half, y - half, z], [x + half, y + half, z],
-                  [x - half, y + half, z]])
+    v = np.array(
+        [
+            [x - half, y - half, z],
+            [x + half, y - half, z],
+            [x + half, y + half, z],
+            [x - half, y + half, z],
+        ]
+    )
     t = np.array([[0, 1, 2], [0, 2, 3], [0, 2, 1], [0, 3, 2]])
     return {"vertices": v, "triangles": t, "color": color, "shading": "unlit"}
 
@@ -44,8 +50,9 @@ def _quad(center, half, color):
 def test_render_scene_png_size_and_trace_visible(renderer, tmp_path):
     pts, st = _bottle_trace()
     out = tmp_path / "trace.png"
-    img = render_scene(out, clouds=[{"points": pts, "colors": render.colors_by_station(st),
-                                     "point_size": 4}])
+    img = render_scene(
+        out, clouds=[{"points": pts, "colors": render.colors_by_station(st), "point_size": 4}]
+    )
     assert img.shape == (960, 1280, 3) and img.dtype == np.uint8
     back = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
     assert back.shape == (960, 1280, 3)
@@ -65,8 +72,13 @@ def test_render_is_deterministic_across_workers(renderer, tmp_path):
     cyl = _quad((0, 0, 0.1), 0.03, (0.2, 0.6, 0.2))
     cyl["shading"] = "lit"
     cyl["opacity"] = 0.4
-    scene = {"clouds": [{"points": pts, "colors": render.colors_by_station(st)}],
-             "meshes": [cyl], "width": 320, "height": 240, "view": "iso"}
+    scene = {
+        "clouds": [{"points": pts, "colors": render.colors_by_station(st)}],
+        "meshes": [cyl],
+        "width": 320,
+        "height": 240,
+        "view": "iso",
+    }
     a = render_scene(tmp_path / "a.png", **scene)
     with RenderWorker() as fresh:
         b = render_scene(tmp_path / "b.png", worker=fresh, **scene)
@@ -77,9 +89,18 @@ def test_render_is_deterministic_across_workers(renderer, tmp_path):
 def test_render_scenes_batch_one_worker(renderer, tmp_path):
     pts, st = _bottle_trace(300)
     cloud = {"points": pts, "colors": render.colors_by_station(st)}
-    imgs = render.render_scenes([
-        {"path_png": tmp_path / f"{v}.png", "clouds": [cloud], "view": v, "width": 160,
-         "height": 120} for v in render.VIEW_NAMES])
+    imgs = render.render_scenes(
+        [
+            {
+                "path_png": tmp_path / f"{v}.png",
+                "clouds": [cloud],
+                "view": v,
+                "width": 160,
+                "height": 120,
+            }
+            for v in render.VIEW_NAMES
+        ]
+    )
     assert [i.shape for i in imgs] == [(120, 160, 3)] * 3
     assert all((tmp_path / f"{v}.png").exists() for v in render.VIEW_NAMES)
     assert not np.array_equal(imgs[0], imgs[2])  # iso and top differ
@@ -142,8 +163,12 @@ def test_pinhole_depth_of_a_tilted_plane(renderer):
             a = i * 9 + j
             tri += [[a, a + 1, a + 10], [a, a + 10, a + 9]]
     tri = np.array(tri)
-    mesh = {"vertices": V, "triangles": np.vstack([tri, tri[:, ::-1]]), "color": (0.5, 0.5, 0.5),
-            "shading": "unlit"}
+    mesh = {
+        "vertices": V,
+        "triangles": np.vstack([tri, tri[:, ::-1]]),
+        "color": (0.5, 0.5, 0.5),
+        "shading": "unlit",
+    }
     _, depth = render_pinhole(K, 320, 240, np.eye(4), {"meshes": [mesh]}, near=0.1, far=10)
     u, v = np.meshgrid(np.arange(320), np.arange(240))
     # ray (x/z, y/z) = ((u - cx)/fx, ...): z = 1.5 + 0.2 z (u - cx)/fx -> z = 1.5 / (1 - 0.2 a)
@@ -153,15 +178,18 @@ def test_pinhole_depth_of_a_tilted_plane(renderer):
 
 def test_pinhole_views_share_one_upload(renderer):
     K = np.array([[100.0, 0, 31.5], [0, 100.0, 23.5], [0, 0, 1]])
-    cams = [render.PinholeCamera(K, render.look_at([x, -1, 0], [x, 0, 0], [0, 0, 1]), 64, 48)
-            for x in (0.0, 0.1)]
+    cams = [
+        render.PinholeCamera(K, render.look_at([x, -1, 0], [x, 0, 0], [0, 0, 1]), 64, 48)
+        for x in (0.0, 0.1)
+    ]
     sq = _quad((0, 0, 0), 0.05, (1, 0, 0))
     sq["vertices"] = sq["vertices"][:, [0, 2, 1]]  # in the plane y = 0, facing the cameras
     views = render_pinhole_views(cams, meshes=[sq])
     assert len(views) == 2
     # the square is 1 m ahead: 10 cm to the right, the camera sees it 10 px further left
-    cols = [np.flatnonzero(((rgb[..., 0] > 200) & (rgb[..., 1] < 60)).any(axis=0))
-            for rgb, _ in views]
+    cols = [
+        np.flatnonzero(((rgb[..., 0] > 200) & (rgb[..., 1] < 60)).any(axis=0)) for rgb, _ in views
+    ]
     assert cols[0].mean() - cols[1].mean() == pytest.approx(10.0, abs=0.6)
     assert views[0][1][24, 32] == pytest.approx(1.0, abs=1e-4)
 
@@ -189,6 +217,14 @@ def test_bad_scene_input(tmp_path):
     with pytest.raises(InputError, match="near < far"):
         render_pinhole(np.eye(3), 64, 48, np.eye(4), {}, near=1.0, far=0.5)
     with pytest.raises(InputError, match="textures need shading 'unlit'"):
-        render_scene(None, meshes=[{"vertices": pts, "triangles": [[0, 1, 2]],
-                                    "texture": np.zeros((4, 4, 3), np.uint8),
-                                    "uvs": np.zeros((3, 2))}])
+        render_scene(
+            None,
+            meshes=[
+                {
+                    "vertices": pts,
+                    "triangles": [[0, 1, 2]],
+                    "texture": np.zeros((4, 4, 3), np.uint8),
+                    "uvs": np.zeros((3, 2)),
+                }
+            ],
+        )

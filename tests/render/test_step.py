@@ -19,8 +19,9 @@ def _ctx(tmp_path, **attrs):
     th = RNG.uniform(0, 2 * np.pi, 400)
     pts = np.c_[0.037 * np.cos(th), 0.037 * np.sin(th), RNG.uniform(0, 0.2, 400)]
     ctx = RunContext(base_dir=tmp_path, out_dir=tmp_path / "run")
-    ctx.put_cloud("points", to_cloud(pts, station=np.where(th < np.pi, 1, 2).astype(np.int32),
-                                     **attrs))
+    ctx.put_cloud(
+        "points", to_cloud(pts, station=np.where(th < np.pi, 1, 2).astype(np.int32), **attrs)
+    )
     ctx.step = "steps[1] (render)"
     return ctx
 
@@ -49,8 +50,11 @@ def test_render_step_single_view_name_and_label_colours(renderer, tmp_path):
 
 def test_render_step_missing_attribute_is_a_config_error(tmp_path):
     ctx = _ctx(tmp_path)
-    with pytest.raises(ConfigError, match=r"steps\[1\] \(render\).*needs the per-point attribute "
-                                          r"'label'.*station"):
+    with pytest.raises(
+        ConfigError,
+        match=r"steps\[1\] \(render\).*needs the per-point attribute "
+        r"'label'.*station",
+    ):
         render(ctx, RenderParams(color_by="label"))
     with pytest.raises(ConfigError, match="needs cloud 'fused'"):
         render(ctx, RenderParams(cloud="fused"))
@@ -59,14 +63,28 @@ def test_render_step_missing_attribute_is_a_config_error(tmp_path):
 def test_render_step_unavailable_renderer(broken_renderer, tmp_path):
     broken_renderer("abort")
     ctx = _ctx(tmp_path)
-    with pytest.raises(RenderError, match=r"steps\[1\] \(render\): offscreen rendering "
-                                          r"unavailable.*mesa-vulkan-drivers"):
+    with pytest.raises(
+        RenderError,
+        match=r"steps\[1\] \(render\): offscreen rendering "
+        r"unavailable.*mesa-vulkan-drivers",
+    ):
         render(ctx, RenderParams(width=64, height=64))
 
 
-@pytest.mark.parametrize("bad", [{"views": []}, {"views": ["iso", "iso"]}, {"views": ["side"]},
-                                 {"width": 10}, {"color_by": "rainbow"}, {"colour_by": "label"},
-                                 {"name": "a/b"}, {"point_size": 0}, {"frame_trim": 0.5}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"views": []},
+        {"views": ["iso", "iso"]},
+        {"views": ["side"]},
+        {"width": 10},
+        {"color_by": "rainbow"},
+        {"colour_by": "label"},
+        {"name": "a/b"},
+        {"point_size": 0},
+        {"frame_trim": 0.5},
+    ],
+)
 def test_render_params_reject(bad):
     with pytest.raises(ValidationError):
         RenderParams(**bad)

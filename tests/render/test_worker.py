@@ -13,15 +13,20 @@ def _check_unavailable(exc: RenderError, fragment: str) -> None:
     msg = str(exc)
     assert msg.startswith("offscreen rendering unavailable: ")
     assert fragment in msg
-    assert "install mesa-vulkan-drivers (apt-get install mesa-vulkan-drivers libvulkan1 libegl1)" \
+    assert (
+        "install mesa-vulkan-drivers (apt-get install mesa-vulkan-drivers libvulkan1 libegl1)"
         in msg
+    )
 
 
-@pytest.mark.parametrize(("mode", "fragment"), [
-    ("abort", "killed by SIGABRT"),
-    ("exit", "exited with status 3"),
-    ("blank", "without the probe point"),
-])
+@pytest.mark.parametrize(
+    ("mode", "fragment"),
+    [
+        ("abort", "killed by SIGABRT"),
+        ("exit", "exited with status 3"),
+        ("blank", "without the probe point"),
+    ],
+)
 def test_failing_probe_is_reported_not_fatal(broken_renderer, mode, fragment):
     broken_renderer(mode)
     ok, reason = render.probe()

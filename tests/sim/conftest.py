@@ -14,9 +14,9 @@ ALL_OBJECTS = sorted(p.stem for p in OBJECTS.glob("*.yaml"))
 
 #: Tolerances of the simulator tests, in one place (the ``tol`` fixture).
 TOLERANCES = SimpleNamespace(
-    on_surface_m=1e-9,          # noise-free contacts lie on the primitives
-    std_rel=0.06,               # empirical std vs configured std (relative)
-    rms_ratio=(0.85, 1.15),     # RMS of (distance to surface / per-axis std) of recorded contacts
+    on_surface_m=1e-9,  # noise-free contacts lie on the primitives
+    std_rel=0.06,  # empirical std vs configured std (relative)
+    rms_ratio=(0.85, 1.15),  # RMS of (distance to surface / per-axis std) of recorded contacts
 )
 
 
@@ -43,5 +43,7 @@ def bottle_sim(bottle):
 @pytest.fixture(scope="session")
 def sims():
     """One default simulation (60 s, 15 Hz, seed 0) of every shipped object."""
-    return {name: simulate_exploration(load_object(OBJECTS / f"{name}.yaml"), seed=0)
-            for name in ALL_OBJECTS}
+    return {
+        name: simulate_exploration(load_object(OBJECTS / f"{name}.yaml"), seed=0)
+        for name in ALL_OBJECTS
+    }

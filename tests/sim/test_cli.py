@@ -20,8 +20,9 @@ def _run(capsys, *args):
 
 def test_writes_recording_and_truth(tmp_path, capsys):
     out = tmp_path / "bottle"
-    code, stdout, _ = _run(capsys, OBJECTS / "wine_bottle.yaml", "--out", out, "--seed", 2,
-                           "--json")
+    code, stdout, _ = _run(
+        capsys, OBJECTS / "wine_bottle.yaml", "--out", out, "--seed", 2, "--json"
+    )
     assert code == 0
     lines = (out / "recording.txt").read_bytes().split(b"\r\n")
     assert len(lines) == 1801 and lines[-1] == b""  # 1800 CR LF lines
@@ -45,8 +46,20 @@ def test_same_seed_gives_identical_bytes(tmp_path, capsys):
 
 def test_options(tmp_path, capsys):
     out = tmp_path / "o"
-    code, _, _ = _run(capsys, "ball", "--out", out, "--duration", 10, "--rate", 30,
-                      "--units", "in", "--sensor-offset-mm", 4)
+    code, _, _ = _run(
+        capsys,
+        "ball",
+        "--out",
+        out,
+        "--duration",
+        10,
+        "--rate",
+        30,
+        "--units",
+        "in",
+        "--sensor-offset-mm",
+        4,
+    )
     assert code == 0
     truth = json.loads((out / "truth.json").read_text())
     assert truth["n_frames"] == 300 and truth["recording"]["units"] == "in"
@@ -57,14 +70,17 @@ def test_options(tmp_path, capsys):
     assert json.loads((out / "truth.json").read_text())["n_frames"] == 120
 
 
-@pytest.mark.parametrize("args, message", [
-    (["nope.yaml"], "nope.yaml: file not found"),
-    (["no_such_object"], "no such object file; known objects:"),
-    (["ball", "--duration", "2"], "use a duration of at least"),
-    (["ball", "--rate", "0"], "--rate: expected"),
-    (["ball", "--sensor-offset-mm", "-1"], "--sensor-offset-mm: expected"),
-    (["ball", "--seed", "-3"], "--seed: expected"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["nope.yaml"], "nope.yaml: file not found"),
+        (["no_such_object"], "no such object file; known objects:"),
+        (["ball", "--duration", "2"], "use a duration of at least"),
+        (["ball", "--rate", "0"], "--rate: expected"),
+        (["ball", "--sensor-offset-mm", "-1"], "--sensor-offset-mm: expected"),
+        (["ball", "--seed", "-3"], "--seed: expected"),
+    ],
+)
 def test_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
     code, _, err = _run(capsys, *args, "--out", tmp_path / "x")
     assert code == 2
@@ -75,8 +91,10 @@ def test_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
 
 def test_bad_object_file_names_file_line_key(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("name: bad\nprimitives:\n  - type: sphere\n    name: s\n"
-                   "    center: [0, 0, 0]\n    radius: 12\n")
+    bad.write_text(
+        "name: bad\nprimitives:\n  - type: sphere\n    name: s\n"
+        "    center: [0, 0, 0]\n    radius: 12\n"
+    )
     code, _, err = _run(capsys, bad, "--out", tmp_path / "x")
     assert code == 2
     assert f"error: {bad}:6: primitives.0.radius:" in err

@@ -17,7 +17,8 @@ DATASETS = ROOT / "datasets"
 OBJECTS = ROOT / "configs" / "objects"
 SHIPPED = {"wine_bottle": DATASETS / "wine_bottle"} | {
     n: DATASETS / "objects" / n
-    for n in ("can", "tilted_can", "ball", "box", "mug", "board", "ball_on_post")}
+    for n in ("can", "tilted_can", "ball", "box", "mug", "board", "ball_on_post")
+}
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -44,8 +45,9 @@ def test_dataset_files_and_truth(name):
 def test_recording_reads_and_lies_on_the_object(name):
     folder = SHIPPED[name]
     truth = json.loads((folder / "truth.json").read_text())
-    rec = read_liberty_ascii(folder / "recording.txt", units="cm",
-                             stations={1: "thumb", 2: "index"}, sample_rate_hz=15)
+    rec = read_liberty_ascii(
+        folder / "recording.txt", units="cm", stations={1: "thumb", 2: "index"}, sample_rate_hz=15
+    )
     assert len(rec) == 1800 and rec.stations == [1, 2]
     R = matrix_from_euler_zyx(rec.euler_deg, degrees=True)
     contacts = rec.position + truth["sensor_offset_m"][2] * R[:, :, 2]
@@ -53,8 +55,11 @@ def test_recording_reads_and_lies_on_the_object(name):
     d = obj.sdf(contacts)
     outlier = np.zeros(len(rec), dtype=bool)
     for iv in truth["outlier_intervals_s"]:
-        outlier |= ((rec.station == iv["station"]) & (rec.frame >= iv["start_frame"])
-                    & (rec.frame <= iv["end_frame"]))
+        outlier |= (
+            (rec.station == iv["station"])
+            & (rec.frame >= iv["start_frame"])
+            & (rec.frame <= iv["end_frame"])
+        )
     assert outlier.sum() == truth["n_outlier_samples"]
     assert np.percentile(np.abs(d[~outlier]), 95) < 0.0015  # within the noise (0.46 mm/axis)
     assert np.median(d[outlier]) > 0.01
@@ -68,22 +73,34 @@ def test_dataset_matches_the_simulator(name, tmp_path):
     difference of another platform's maths library cannot fail it.
     """
     folder = SHIPPED[name]
-    sim = simulate_exploration(load_object(OBJECTS / f"{name}.yaml"), duration_s=60,
-                               rate_hz=15, sensor_offset_m=0.006, seed=0)
+    sim = simulate_exploration(
+        load_object(OBJECTS / f"{name}.yaml"),
+        duration_s=60,
+        rate_hz=15,
+        sensor_offset_m=0.006,
+        seed=0,
+    )
     from pointshape.sim.writer import write_simulation
 
     write_simulation(tmp_path, sim, units="cm")
-    new = np.array([ln.split() for ln in (tmp_path / "recording.txt").read_text().splitlines()],
-                   dtype=float)
-    old = np.array([ln.split() for ln in (folder / "recording.txt").read_text().splitlines()],
-                   dtype=float)
+    new = np.array(
+        [ln.split() for ln in (tmp_path / "recording.txt").read_text().splitlines()], dtype=float
+    )
+    old = np.array(
+        [ln.split() for ln in (folder / "recording.txt").read_text().splitlines()], dtype=float
+    )
     assert new.shape == old.shape
-    np.testing.assert_allclose(new, old, atol=1.1e-3, rtol=0,  # one last digit
-                               err_msg=f"datasets for {name} are stale: regenerate them "
-                                       "with the command in their README")
+    np.testing.assert_allclose(
+        new,
+        old,
+        atol=1.1e-3,
+        rtol=0,  # one last digit
+        err_msg=f"datasets for {name} are stale: regenerate them with the command in their README",
+    )
     t_new = json.loads((tmp_path / "truth.json").read_text())
     t_old = json.loads((folder / "truth.json").read_text())
     assert t_new["outlier_intervals_s"] == t_old["outlier_intervals_s"]
     assert t_new["phases"] == t_old["phases"]
     assert [p["n_samples"] for p in t_new["primitives"]] == [
-        p["n_samples"] for p in t_old["primitives"]]
+        p["n_samples"] for p in t_old["primitives"]
+    ]

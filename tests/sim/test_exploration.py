@@ -24,7 +24,8 @@ from pointshape.sim import (
 from pointshape.sim.exploration import CONTACT
 
 ALL_OBJECTS = sorted(
-    p.stem for p in (Path(__file__).resolve().parents[2] / "configs" / "objects").glob("*.yaml"))
+    p.stem for p in (Path(__file__).resolve().parents[2] / "configs" / "objects").glob("*.yaml")
+)
 
 
 def test_shapes_and_stations(bottle_sim):
@@ -87,8 +88,9 @@ def test_sensor_sits_on_the_nail_along_the_inward_normal(sims, name):
     # contact = p_sensor + R @ [0, 0, d]  (the convention of sources/tactile.py)
     np.testing.assert_allclose(sim.sensor + d * sim.sensor2world[:, :, 2], sim.skin, atol=1e-12)
     R = sim.sensor2world
-    np.testing.assert_allclose(R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), R.shape),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), R.shape), atol=1e-9
+    )
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
 
 
@@ -177,8 +179,11 @@ def _mask_from_truth(sim):
     mask = np.zeros(len(sim.recording), dtype=bool)
     for iv in truth["outlier_intervals_s"]:
         t = sim.recording.time
-        m = ((sim.recording.station == iv["station"]) & (t >= iv["start_s"] - 1e-9)
-             & (t <= iv["end_s"] + 1e-9))
+        m = (
+            (sim.recording.station == iv["station"])
+            & (t >= iv["start_s"] - 1e-9)
+            & (t <= iv["end_s"] + 1e-9)
+        )
         mask |= m
     return mask
 
@@ -203,8 +208,11 @@ def test_outliers_are_where_the_truth_says(sims, name):
     assert len(lifts) == 3
     for p in lifts:
         (st,) = p["stations"]
-        sel = ((sim.recording.station == st) & (sim.recording.frame >= p["start_frame"])
-               & (sim.recording.frame <= p["end_frame"]))
+        sel = (
+            (sim.recording.station == st)
+            & (sim.recording.frame >= p["start_frame"])
+            & (sim.recording.frame <= p["end_frame"])
+        )
         assert mask[sel].sum() >= sel.sum() - 2
         assert d[sel].max() > 0.012
 
@@ -226,9 +234,21 @@ def test_contact_shares(bottle):
 
 
 def test_explicit_shares_are_kept():
-    obj = object_from_mapping({"name": "two", "primitives": [
-        {"type": "sphere", "name": "a", "center": [0.4, 0, 0.1], "radius": 0.05, "share": 0.7},
-        {"type": "sphere", "name": "b", "center": [0.4, 0, 0.3], "radius": 0.05}]})
+    obj = object_from_mapping(
+        {
+            "name": "two",
+            "primitives": [
+                {
+                    "type": "sphere",
+                    "name": "a",
+                    "center": [0.4, 0, 0.1],
+                    "radius": 0.05,
+                    "share": 0.7,
+                },
+                {"type": "sphere", "name": "b", "center": [0.4, 0, 0.3], "radius": 0.05},
+            ],
+        }
+    )
     np.testing.assert_allclose(contact_shares(obj), [0.7, 0.3])
     sim = simulate_exploration(obj, seed=0)
     n = [p["n_samples"] for p in sim.truth["primitives"]]
@@ -294,10 +314,18 @@ def test_mug_handle_is_touched_but_not_retrievable(sims):
 
 
 def test_tracker2world(tmp_path):
-    T = np.array([[0.0, -1.0, 0.0, 0.5], [1.0, 0.0, 0.0, -0.1], [0.0, 0.0, 1.0, 0.2],
-                  [0.0, 0.0, 0.0, 1.0]])
-    obj = object_from_mapping({"name": "ball", "tracker2world": T.tolist(), "primitives": [
-        {"type": "sphere", "name": "ball", "center": [0.4, 0, 0.1], "radius": 0.05}]})
+    T = np.array(
+        [[0.0, -1.0, 0.0, 0.5], [1.0, 0.0, 0.0, -0.1], [0.0, 0.0, 1.0, 0.2], [0.0, 0.0, 0.0, 1.0]]
+    )
+    obj = object_from_mapping(
+        {
+            "name": "ball",
+            "tracker2world": T.tolist(),
+            "primitives": [
+                {"type": "sphere", "name": "ball", "center": [0.4, 0, 0.1], "radius": 0.05}
+            ],
+        }
+    )
     sim = simulate_exploration(obj, seed=0, noise=TrackerNoise(0.0, 0.0, 0.0))
     world = sim.recording.position @ T[:3, :3].T + T[:3, 3]
     np.testing.assert_allclose(world, sim.sensor, atol=1e-12)
@@ -318,11 +346,17 @@ def test_duration_too_short(bottle):
         simulate_exploration(bottle, duration_s=4.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"rate_hz": 0.0}, "rate_hz"), ({"duration_s": -1.0}, "duration_s"),
-    ({"sensor_offset_m": -0.001}, "sensor_offset_m"), ({"sensor_offset_m": 0.2}, "sensor_offset_m"),
-    ({"seed": -1}, "seed"), ({"duration_s": math.nan}, "duration_s"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"rate_hz": 0.0}, "rate_hz"),
+        ({"duration_s": -1.0}, "duration_s"),
+        ({"sensor_offset_m": -0.001}, "sensor_offset_m"),
+        ({"sensor_offset_m": 0.2}, "sensor_offset_m"),
+        ({"seed": -1}, "seed"),
+        ({"duration_s": math.nan}, "duration_s"),
+    ],
+)
 def test_bad_arguments(bottle, kwargs, match):
     with pytest.raises(ConfigError, match=match):
         simulate_exploration(bottle, **kwargs)

@@ -14,8 +14,9 @@ from pointshape.sim import TrackerNoise, tracker_error_rms, tracker_error_std
 def test_known_answers():
     # Static: the floor. At 10 cm/s: sqrt(0.8^2 + 0.221^2) mm. At 1 m/s: about 2.35 mm.
     rms = tracker_error_rms(np.array([0.0, 0.1, 1.0]))
-    np.testing.assert_allclose(rms * 1000, [0.8, math.hypot(0.8, 0.221), math.hypot(0.8, 2.21)],
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        rms * 1000, [0.8, math.hypot(0.8, 0.221), math.hypot(0.8, 2.21)], rtol=1e-12
+    )
     np.testing.assert_allclose(tracker_error_std([0.0, 0.1, 1.0]), rms / math.sqrt(3.0))
 
 
@@ -31,8 +32,9 @@ def test_shapes():
     assert noise.sample_positions(np.zeros(7), rng).shape == (7, 3)
     R = noise.sample_rotations(5, rng)
     assert R.shape == (5, 3, 3)
-    np.testing.assert_allclose(R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), (5, 3, 3)),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), (5, 3, 3)), atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("bad", [[-0.1], [np.nan], [np.inf]])
@@ -41,8 +43,9 @@ def test_bad_speed(bad):
         tracker_error_rms(bad)
 
 
-@pytest.mark.parametrize("kwargs", [{"floor_rms_m": -1e-3}, {"rms_per_speed_s": math.nan},
-                                    {"orientation_std_deg": -1.0}])
+@pytest.mark.parametrize(
+    "kwargs", [{"floor_rms_m": -1e-3}, {"rms_per_speed_s": math.nan}, {"orientation_std_deg": -1.0}]
+)
 def test_bad_parameters(kwargs):
     with pytest.raises(InputError, match="Expected"):
         TrackerNoise(**kwargs)

@@ -31,20 +31,47 @@ ORIGIN = np.zeros(3)
 
 
 def _cyl(**kw):
-    args = dict(name="c", retrievable=True, share=None, center=ORIGIN, axis=Z, height=2.0,
-                explore_range=(0.0, 1.0), radius=1.0)
+    args = dict(
+        name="c",
+        retrievable=True,
+        share=None,
+        center=ORIGIN,
+        axis=Z,
+        height=2.0,
+        explore_range=(0.0, 1.0),
+        radius=1.0,
+    )
     args.update(kw)
     return Cylinder(**args)
 
 
 def _frustum():
-    return Frustum("f", False, None, center=ORIGIN, axis=Z, height=2.0, explore_range=(0.0, 1.0),
-                   radius_bottom=2.0, radius_top=1.0)
+    return Frustum(
+        "f",
+        False,
+        None,
+        center=ORIGIN,
+        axis=Z,
+        height=2.0,
+        explore_range=(0.0, 1.0),
+        radius_bottom=2.0,
+        radius_top=1.0,
+    )
 
 
 def _torus(margin=0.0, arc=180.0):
-    return TorusSegment("t", False, None, center=ORIGIN, axis=Z, arc_mid=X, major_radius=1.0,
-                        minor_radius=0.1, arc_deg=arc, arc_margin_deg=margin)
+    return TorusSegment(
+        "t",
+        False,
+        None,
+        center=ORIGIN,
+        axis=Z,
+        arc_mid=X,
+        major_radius=1.0,
+        minor_radius=0.1,
+        arc_deg=arc,
+        arc_margin_deg=margin,
+    )
 
 
 def _sphere(polar=(0.0, 180.0)):
@@ -56,33 +83,45 @@ def _box():
 
 
 def _plane():
-    return Plane("p", True, None, center=ORIGIN, normal=Z, axis_u=X, extent=(2.0, 4.0),
-                 thickness=0.2, rim_share=0.25)
+    return Plane(
+        "p",
+        True,
+        None,
+        center=ORIGIN,
+        normal=Z,
+        axis_u=X,
+        extent=(2.0, 4.0),
+        thickness=0.2,
+        rim_share=0.25,
+    )
 
 
 # --------------------------------------------------------------------------- signed distances
 
 
-@pytest.mark.parametrize("prim, point, expected", [
-    (_sphere(), [2, 0, 0], 1.0),
-    (_sphere(), [0, 0, 0], -1.0),
-    (_cyl(), [2, 0, 0], 1.0),
-    (_cyl(), [0, 0, 3], 2.0),
-    (_cyl(), [2, 0, 3], math.sqrt(5.0)),
-    (_cyl(), [0.5, 0, 0], -0.5),
-    (_cyl(), [0, 0, 0], -1.0),
-    (_frustum(), [3, 0, 0], 3.0 / math.sqrt(5.0)),
-    (_frustum(), [0, 0, 2], 1.0),
-    (_torus(), [1, 0, 0], -0.1),
-    (_torus(), [1.5, 0, 0], 0.4),
-    (_torus(), [0, 0, 0], 0.9),
-    (_torus(), [-1, 0, 0], math.sqrt(2.0) - 0.1),  # nearest: an end of the arc
-    (_box(), [3, 0, 0], 2.0),
-    (_box(), [0, 0, 0], -1.0),
-    (_box(), [2, 3, 4], math.sqrt(3.0)),
-    (_plane(), [0, 0, 1], 0.9),
-    (_plane(), [0, 0, 0], -0.1),
-])
+@pytest.mark.parametrize(
+    "prim, point, expected",
+    [
+        (_sphere(), [2, 0, 0], 1.0),
+        (_sphere(), [0, 0, 0], -1.0),
+        (_cyl(), [2, 0, 0], 1.0),
+        (_cyl(), [0, 0, 3], 2.0),
+        (_cyl(), [2, 0, 3], math.sqrt(5.0)),
+        (_cyl(), [0.5, 0, 0], -0.5),
+        (_cyl(), [0, 0, 0], -1.0),
+        (_frustum(), [3, 0, 0], 3.0 / math.sqrt(5.0)),
+        (_frustum(), [0, 0, 2], 1.0),
+        (_torus(), [1, 0, 0], -0.1),
+        (_torus(), [1.5, 0, 0], 0.4),
+        (_torus(), [0, 0, 0], 0.9),
+        (_torus(), [-1, 0, 0], math.sqrt(2.0) - 0.1),  # nearest: an end of the arc
+        (_box(), [3, 0, 0], 2.0),
+        (_box(), [0, 0, 0], -1.0),
+        (_box(), [2, 3, 4], math.sqrt(3.0)),
+        (_plane(), [0, 0, 1], 0.9),
+        (_plane(), [0, 0, 0], -0.1),
+    ],
+)
 def test_sdf_known_answers(prim, point, expected):
     assert prim.sdf(np.array([point], dtype=float))[0] == pytest.approx(expected, abs=1e-12)
 
@@ -121,16 +160,19 @@ def test_box_faces_lie_on_the_box():
             np.testing.assert_allclose(n[0], sign * np.eye(3)[k])
 
 
-@pytest.mark.parametrize("prim, expected", [
-    (_cyl(), 2 * math.pi * 1.0 * 2.0),
-    (_cyl(explore_range=(0.25, 0.75)), math.pi * 2.0),
-    (_sphere(), 4 * math.pi),
-    (_sphere((0.0, 90.0)), 2 * math.pi),
-    (_torus(arc=360.0), 4 * math.pi**2 * 1.0 * 0.1),
-    (_box(), 2 * (8 + 24 + 12)),
-    (_plane(), 2 * 8 + 2 * 6 * 0.2),
-    (_frustum(), math.pi * 3.0 * math.sqrt(5.0)),
-])
+@pytest.mark.parametrize(
+    "prim, expected",
+    [
+        (_cyl(), 2 * math.pi * 1.0 * 2.0),
+        (_cyl(explore_range=(0.25, 0.75)), math.pi * 2.0),
+        (_sphere(), 4 * math.pi),
+        (_sphere((0.0, 90.0)), 2 * math.pi),
+        (_torus(arc=360.0), 4 * math.pi**2 * 1.0 * 0.1),
+        (_box(), 2 * (8 + 24 + 12)),
+        (_plane(), 2 * 8 + 2 * 6 * 0.2),
+        (_frustum(), math.pi * 3.0 * math.sqrt(5.0)),
+    ],
+)
 def test_areas(prim, expected):
     assert prim.area() == pytest.approx(expected, rel=1e-12)
 
@@ -148,8 +190,16 @@ def test_every_shipped_object_loads(name, objects_dir):
 
 
 def test_required_objects_are_shipped():
-    assert {"wine_bottle", "can", "tilted_can", "ball", "box", "mug", "board",
-            "ball_on_post"} <= set(ALL_OBJECTS)
+    assert {
+        "wine_bottle",
+        "can",
+        "tilted_can",
+        "ball",
+        "box",
+        "mug",
+        "board",
+        "ball_on_post",
+    } <= set(ALL_OBJECTS)
 
 
 def test_wine_bottle_geometry(bottle):
@@ -174,6 +224,7 @@ def test_pose_is_applied(objects_dir):
     assert np.linalg.norm(can.axis) == pytest.approx(1.0)
     # Local centre (0, 0, 0.0575) mapped by the pose.
     from pointshape.frames import matrix_from_euler_zyx
+
     R = matrix_from_euler_zyx([30.0, 25.0, 0.0], degrees=True)
     np.testing.assert_allclose(can.center, R @ [0, 0, 0.0575] + [0.40, 0.02, 0.03], atol=1e-12)
 
@@ -221,7 +272,9 @@ def test_minimal_object_loads(tmp_path):
 
 
 def test_all_errors_at_once_with_file_line_and_key(tmp_path):
-    p = _write(tmp_path, """\
+    p = _write(
+        tmp_path,
+        """\
         name: thing
         primitives:
           - type: cylinder
@@ -232,7 +285,8 @@ def test_all_errors_at_once_with_file_line_and_key(tmp_path):
             colour: red
           - type: cone
             name: x
-        """)
+        """,
+    )
     with pytest.raises(ConfigError) as err:
         load_object(p)
     problems = err.value.problems
@@ -243,15 +297,21 @@ def test_all_errors_at_once_with_file_line_and_key(tmp_path):
     assert len(problems) == 4
 
 
-@pytest.mark.parametrize("old, new, expected", [
-    ("radius: 0.05", "radius: 0.05\n    axis: [0, 0, 0]", "primitives.0.axis: .*non-zero"),
-    ("radius: 0.05", "radius: 0.05\n    polar_range_deg: [90, 10]",
-     "primitives.0.polar_range_deg: .*low < high"),
-    ("radius: 0.05", "radius: 0.05\n    share: 1.5", "primitives.0.share: .*less than 1"),
-    ("[0.4, 0.0, 0.1]", "[0.4, 0.0]", r"primitives.0.center"),
-    ("radius: 0.05", "radius: .nan", r"primitives.0.radius: .*finite"),
-    ("radius: 0.05", "radius: fat", r"primitives.0.radius: .*valid number"),
-])
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("radius: 0.05", "radius: 0.05\n    axis: [0, 0, 0]", "primitives.0.axis: .*non-zero"),
+        (
+            "radius: 0.05",
+            "radius: 0.05\n    polar_range_deg: [90, 10]",
+            "primitives.0.polar_range_deg: .*low < high",
+        ),
+        ("radius: 0.05", "radius: 0.05\n    share: 1.5", "primitives.0.share: .*less than 1"),
+        ("[0.4, 0.0, 0.1]", "[0.4, 0.0]", r"primitives.0.center"),
+        ("radius: 0.05", "radius: .nan", r"primitives.0.radius: .*finite"),
+        ("radius: 0.05", "radius: fat", r"primitives.0.radius: .*valid number"),
+    ],
+)
 def test_bad_primitive_values(tmp_path, old, new, expected):
     p = _write(tmp_path, GOOD.replace(old, new))
     with pytest.raises(ConfigError, match=f"{p}:\\d+: {expected}"):
@@ -259,7 +319,9 @@ def test_bad_primitive_values(tmp_path, old, new, expected):
 
 
 def test_duplicate_names_and_bad_tracker2world(tmp_path):
-    text = GOOD + """\
+    text = (
+        GOOD
+        + """\
   - type: sphere
     name: ball
     center: [0.4, 0.0, 0.3]
@@ -268,6 +330,7 @@ tracker2world: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]
 exploration:
   order: [ball, nope]
 """
+    )
     p = _write(tmp_path, text)
     with pytest.raises(ConfigError) as err:
         load_object(p)
@@ -295,7 +358,9 @@ def test_missing_bad_and_non_mapping_files(tmp_path):
 
 
 def test_tracker2world_is_kept(tmp_path):
-    p = _write(tmp_path, GOOD + "tracker2world: [[0, -1, 0, 0.1], [1, 0, 0, 0], [0, 0, 1, 0], "
-                                "[0, 0, 0, 1]]\n")
+    p = _write(
+        tmp_path,
+        GOOD + "tracker2world: [[0, -1, 0, 0.1], [1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n",
+    )
     obj = load_object(p)
     np.testing.assert_allclose(obj.tracker2world[:3, 3], [0.1, 0, 0])

@@ -22,10 +22,21 @@ SHIPPED = ROOT / "datasets" / "wine_bottle" / "stereo"
 SCENE = ROOT / "configs" / "scenes" / "wine_bottle_table.yaml"
 
 #: Tolerances, in one place.
-DEPTH_TOL_M = 1e-4          # rendered depth vs the analytic plane
-MARKER_TOL_PX = 1.0         # white-blob centroid vs the rig's projection of the tape centre
-RIG_JSON_KEYS = {"image_size", "K_left", "dist_left", "K_right", "dist_right", "R", "T",
-                 "vergence_deg", "fixation_distance_m", "camera_left2world", "tracker2camera"}
+DEPTH_TOL_M = 1e-4  # rendered depth vs the analytic plane
+MARKER_TOL_PX = 1.0  # white-blob centroid vs the rig's projection of the tape centre
+RIG_JSON_KEYS = {
+    "image_size",
+    "K_left",
+    "dist_left",
+    "K_right",
+    "dist_right",
+    "R",
+    "T",
+    "vergence_deg",
+    "fixation_distance_m",
+    "camera_left2world",
+    "tracker2camera",
+}
 
 
 @pytest.fixture(scope="module")
@@ -105,9 +116,16 @@ def test_rig_matches_calibration_rig_loader(tmp_path):
     assert b.fixation_distance == pytest.approx(ver.fixation_distance_m)
 
 
-@pytest.mark.parametrize("kwargs", [{"baseline_m": 0.0}, {"vergence_deg": 95.0},
-                                    {"fx": -1.0}, {"image_size": (8, 8)},
-                                    {"position": (0, 0, 0), "look_at": (0, 0, 0)}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"baseline_m": 0.0},
+        {"vergence_deg": 95.0},
+        {"fx": -1.0},
+        {"image_size": (8, 8)},
+        {"position": (0, 0, 0), "look_at": (0, 0, 0)},
+    ],
+)
 def test_make_rig_bad_input(kwargs):
     with pytest.raises(InputError):
         S.make_rig(**kwargs)
@@ -115,8 +133,13 @@ def test_make_rig_bad_input(kwargs):
 
 def test_horopter_mask_vieth_mueller():
     """On the midline, points nearer than the fixation distance are in front of the horopter."""
-    rig = S.make_rig(image_size=(64, 48), fx=100.0, vergence_deg=2 * math.degrees(
-        math.atan(0.05 / 0.8)), position=(0, 0, 0), look_at=(0, 1, 0))
+    rig = S.make_rig(
+        image_size=(64, 48),
+        fx=100.0,
+        vergence_deg=2 * math.degrees(math.atan(0.05 / 0.8)),
+        position=(0, 0, 0),
+        look_at=(0, 1, 0),
+    )
     assert rig.fixation_distance_m == pytest.approx(0.8)
     # the left camera is toed in: the midline is not its optical axis, so put depth on its rays
     depth = np.full((48, 64), np.inf, np.float32)
@@ -164,8 +187,11 @@ def _write(tmp_path, text):
 
 
 def test_config_errors_name_file_line_and_key(tmp_path):
-    p = _write(tmp_path, "name: s\nrig:\n  fx: -1\n  focal: 3\npairs:\n  - name: a\n"
-                         "    vergence_deg: 4\n    disparity: true\n")
+    p = _write(
+        tmp_path,
+        "name: s\nrig:\n  fx: -1\n  focal: 3\npairs:\n  - name: a\n"
+        "    vergence_deg: 4\n    disparity: true\n",
+    )
     with pytest.raises(ConfigError) as info:
         S.load_scene(p)
     msg = str(info.value)
@@ -179,13 +205,23 @@ def test_config_missing_object_and_bad_transform(tmp_path):
         S.load_scene(_write(tmp_path, "name: s\nobject: nothere.yaml\n"))
     obj = ROOT / "configs" / "objects" / "wine_bottle.yaml"
     with pytest.raises(ConfigError, match=r"scene.yaml:3: tracker2world: .*last row"):
-        S.load_scene(_write(tmp_path, f"name: s\nobject: {obj}\ntracker2world: "
-                                      "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]\n"))
+        S.load_scene(
+            _write(
+                tmp_path,
+                f"name: s\nobject: {obj}\ntracker2world: "
+                "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]\n",
+            )
+        )
     with pytest.raises(ConfigError, match="names repeat"):
         S.load_scene(_write(tmp_path, f"name: s\nobject: {obj}\npairs:\n  - name: calibration\n"))
     with pytest.raises(ConfigError, match="not both"):
-        S.load_scene(_write(tmp_path, f"name: s\nobject: {obj}\npairs:\n  - name: a\n"
-                                      "    vergence_deg: 3\n    fixation_distance_m: 0.8\n"))
+        S.load_scene(
+            _write(
+                tmp_path,
+                f"name: s\nobject: {obj}\npairs:\n  - name: a\n"
+                "    vergence_deg: 3\n    fixation_distance_m: 0.8\n",
+            )
+        )
 
 
 def test_shipped_scene_config_is_valid():
@@ -198,10 +234,20 @@ def test_shipped_scene_config_is_valid():
 
 def test_session_files(session):
     out, summary, _ = session
-    for f in ("truth.json", "README.md", "bottle/left.png", "bottle/right.png",
-              "bottle/depth.npy", "bottle/disparity.npy", "bottle/rig.json",
-              "bottle_verged/horopter_mask.png", "calibration/positions.csv",
-              "calibration/pairs_truth.csv", "calibration/rig.json", "calibration/left_005.png"):
+    for f in (
+        "truth.json",
+        "README.md",
+        "bottle/left.png",
+        "bottle/right.png",
+        "bottle/depth.npy",
+        "bottle/disparity.npy",
+        "bottle/rig.json",
+        "bottle_verged/horopter_mask.png",
+        "calibration/positions.csv",
+        "calibration/pairs_truth.csv",
+        "calibration/rig.json",
+        "calibration/left_005.png",
+    ):
         assert (out / f).is_file(), f
     left = cv2.imread(str(out / "bottle/left.png"))
     assert left.shape == (240, 320, 3)
@@ -231,8 +277,9 @@ def test_disparity_truth_aligns_the_pair(session):
     depth = np.load(out / "bottle/depth.npy")
     disp = np.load(out / "bottle/disparity.npy")
     fin = np.isfinite(depth)
-    np.testing.assert_allclose(disp[fin], rig["K_left"][0][0] * rig["baseline_m"] / depth[fin],
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        disp[fin], rig["K_left"][0][0] * rig["baseline_m"] / depth[fin], rtol=1e-6
+    )
     L = cv2.imread(str(out / "bottle/left.png")).astype(np.float32)
     R = cv2.imread(str(out / "bottle/right.png")).astype(np.float32)
     v, u = np.mgrid[0:240, 0:320].astype(np.float32)

@@ -23,9 +23,9 @@ from pointshape.sim.training import (
 )
 
 #: Tolerances, in one place.
-COV_REL = 0.03      # sample covariance of 50,000 uniform surface points vs the ideal one
-NOISE_REL = 0.05    # measured noise std vs the drawn one (20,000 points)
-ROUNDING = 1e-9     # features in the shape frame vs the world frame
+COV_REL = 0.03  # sample covariance of 50,000 uniform surface points vs the ideal one
+NOISE_REL = 0.05  # measured noise std vs the drawn one (20,000 points)
+ROUNDING = 1e-9  # features in the shape frame vs the world frame
 
 
 def test_smoke_and_labels():
@@ -59,8 +59,9 @@ def test_protocol_ranges():
     p = PAPER_PROTOCOL
     assert batch.counts.min() >= p.n_points[0] and batch.counts.max() <= p.n_points[1]
     cyl, pl = batch.labels == 1, batch.labels == 2
-    assert np.all((batch.aspect[cyl] >= p.cylinder_aspect[0])
-                  & (batch.aspect[cyl] <= p.cylinder_aspect[1]))
+    assert np.all(
+        (batch.aspect[cyl] >= p.cylinder_aspect[0]) & (batch.aspect[cyl] <= p.cylinder_aspect[1])
+    )
     assert np.all((batch.aspect[pl] >= p.plane_aspect[0]) & (batch.aspect[pl] <= p.plane_aspect[1]))
     assert np.all(batch.aspect[batch.labels == 0] == 1.0)
     frac = batch.noise_std / rms_radius(batch.labels, batch.size, batch.aspect)
@@ -90,7 +91,7 @@ def test_surfaces_are_uniform(label, points, scale):
 
 def test_noise_has_the_drawn_std():
     proto = ShapeProtocol(n_points=(20_000, 20_000), noise=(0.04, 0.04))
-    s = random_shape(0, np.random.default_rng(0), proto)      # a sphere: radial residuals
+    s = random_shape(0, np.random.default_rng(0), proto)  # a sphere: radial residuals
     resid = np.linalg.norm(s.points - s.center, axis=1) - s.size
     assert resid.std() == pytest.approx(s.noise_std, rel=NOISE_REL)
     assert s.noise_std == pytest.approx(0.04 * s.size)
@@ -101,8 +102,9 @@ def test_world_points_are_the_local_points_moved():
     f_local, _ = segment_features(batch.local_points, batch.segment_counts(), "extended")
     for j in range(30):
         seg = int(np.flatnonzero(batch.order == j)[0])
-        np.testing.assert_allclose(eigen_features(batch.shape(j).points, "extended"),
-                                   f_local[seg], atol=ROUNDING)
+        np.testing.assert_allclose(
+            eigen_features(batch.shape(j).points, "extended"), f_local[seg], atol=ROUNDING
+        )
 
 
 def test_with_protocol_changes_only_that():

@@ -54,8 +54,8 @@ def layered_pair():
     y0, y1, x0, x1 = 50, 110, 100, 160
     left = bg[:, :w].copy()
     left[y0:y1, x0:x1] = fg[y0:y1, x0:x1]
-    right = bg[:, d_bg:d_bg + w].copy()  # right(x) = left-scene(x + d)
-    right[y0:y1, x0 - d_fg:x1 - d_fg] = fg[y0:y1, x0:x1]
+    right = bg[:, d_bg : d_bg + w].copy()  # right(x) = left-scene(x + d)
+    right[y0:y1, x0 - d_fg : x1 - d_fg] = fg[y0:y1, x0:x1]
     gt = np.full((h, w), float(d_bg), np.float32)
     gt[y0:y1, x0:x1] = d_fg
     gt[:, :d_bg] = np.nan  # no match inside the right image
@@ -79,8 +79,9 @@ def test_layered_pair_known_answer(layered_pair, method):
 
 def test_post_processing_switches(layered_pair):
     left, right, gt = layered_pair
-    raw = compute_disparity(left, right, num_disparities=32, fill_holes=False, median_size=0,
-                            full_width=False)
+    raw = compute_disparity(
+        left, right, num_disparities=32, fill_holes=False, median_size=0, full_width=False
+    )
     assert np.isnan(raw[:, :32]).all()  # OpenCV leaves the first ndisp columns empty
     full = compute_disparity(left, right, num_disparities=32, fill_holes=False, median_size=0)
     assert np.isfinite(full[:, 8:32]).mean() > 0.8  # padding lets them be matched
@@ -93,9 +94,9 @@ def test_post_processing_switches(layered_pair):
 
 
 def test_fill_disparity_holes_known_answer():
-    d = np.array([[np.nan, 5, np.nan, np.nan, 9, np.nan],
-                  [np.nan] * 6,
-                  [1, np.nan, 3, 4, 5, 6]], np.float32)
+    d = np.array(
+        [[np.nan, 5, np.nan, np.nan, 9, np.nan], [np.nan] * 6, [1, np.nan, 3, 4, 5, 6]], np.float32
+    )
     f = fill_disparity_holes(d)
     np.testing.assert_array_equal(f[0], [5, 5, 5, 5, 9, 9])  # smaller side: background
     np.testing.assert_array_equal(f[2], [1, 1, 3, 4, 5, 6])
@@ -150,8 +151,9 @@ def _middlebury_scores(left, right, gt):
 
 def test_aloe_beats_stereobm(datasets):
     d = datasets / "opencv_samples"
-    ours, peer = _middlebury_scores(read_image(d / "aloeL.jpg"), read_image(d / "aloeR.jpg"),
-                                    read_disparity(d / "aloeGT.png"))
+    ours, peer = _middlebury_scores(
+        read_image(d / "aloeL.jpg"), read_image(d / "aloeR.jpg"), read_disparity(d / "aloeGT.png")
+    )
     assert ours["bad1_all"] < peer["bad1_all"]
     assert ours["bad1_all"] < MAX_BAD1  # measured 0.129 (StereoBM: 0.433)
 
@@ -210,8 +212,9 @@ def test_cloud_frames_and_colours():
     cam = cloud_from_disparity(d, rig, img, frame="camera_left")
     wld = cloud_from_disparity(d, rig, img, frame="world")
     assert n_points(cam) == n_points(wld) == 48 * 64
-    np.testing.assert_allclose(points_of(wld) - points_of(cam), np.tile([1, 2, 3], (48 * 64, 1)),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        points_of(wld) - points_of(cam), np.tile([1, 2, 3], (48 * 64, 1)), atol=1e-6
+    )
     colors = wld.point.colors.numpy()
     assert colors.shape == (48 * 64, 3)
     np.testing.assert_allclose(colors[0], [1.0, 0.0, 0.0])  # stored RGB
@@ -285,8 +288,7 @@ def test_horopter_vieth_mueller_circle_known_answer():
     assert inside.sum() > 50 and (~inside).sum() > 50
     assert np.sum(row != inside) <= 2  # at most the two boundary pixels differ
     # the fronto-parallel plane keeps every pixel instead
-    assert horopter_mask(d, rig, surface="fronto_parallel", median_size=0,
-                         min_region_px=0).all()
+    assert horopter_mask(d, rig, surface="fronto_parallel", median_size=0, min_region_px=0).all()
 
 
 def test_horopter_cleanup_and_segmentation():
@@ -325,8 +327,16 @@ def motorcycle_files(tmp_path_factory):
 
 def test_cli_evaluate_disparity_json(motorcycle_files, capsys):
     f = motorcycle_files
-    code = main(["evaluate", "disparity", str(f / "left.png"), str(f / "right.png"),
-                 str(f / "gt.npy"), "--json"])
+    code = main(
+        [
+            "evaluate",
+            "disparity",
+            str(f / "left.png"),
+            str(f / "right.png"),
+            str(f / "gt.npy"),
+            "--json",
+        ]
+    )
     out = capsys.readouterr().out.strip().splitlines()
     assert code == 0
     data = json.loads(out[-1])
@@ -340,8 +350,20 @@ def test_cli_evaluate_disparity_json(motorcycle_files, capsys):
 
 def test_cli_evaluate_disparity_bm(motorcycle_files, capsys):
     f = motorcycle_files
-    code = main(["evaluate", "disparity", str(f / "left.png"), str(f / "right.png"),
-                 str(f / "gt.npy"), "--json", "--method", "bm", "--ndisp", "64"])
+    code = main(
+        [
+            "evaluate",
+            "disparity",
+            str(f / "left.png"),
+            str(f / "right.png"),
+            str(f / "gt.npy"),
+            "--json",
+            "--method",
+            "bm",
+            "--ndisp",
+            "64",
+        ]
+    )
     data = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert code == 0 and data["method"] == "bm"
     assert data["bad1_all"] < data["stereobm"]["bad1_all"]
@@ -356,21 +378,23 @@ def test_cli_evaluate_disparity_bad_input(motorcycle_files, tmp_path, capsys):
     assert main([*args, str(f / "left.png"), str(small), str(f / "gt.npy")]) == 2
     assert "differ in size" in capsys.readouterr().err
     np.save(tmp_path / "gt_small.npy", np.ones((10, 10)))
-    assert main([*args, str(f / "left.png"), str(f / "right.png"),
-                 str(tmp_path / "gt_small.npy")]) == 2
+    assert (
+        main([*args, str(f / "left.png"), str(f / "right.png"), str(tmp_path / "gt_small.npy")])
+        == 2
+    )
     assert "ground truth is 10x10" in capsys.readouterr().err
-    assert main([*args, str(f / "left.png"), str(f / "right.png"), str(f / "gt.npy"),
-                 "--ndisp", "50"]) == 2
+    assert (
+        main([*args, str(f / "left.png"), str(f / "right.png"), str(f / "gt.npy"), "--ndisp", "50"])
+        == 2
+    )
     assert "multiple of 16" in capsys.readouterr().err
     for name, value in (("gt_huge.npy", 1e30), ("gt_negative.npy", -5.0)):
         np.save(tmp_path / name, np.full(np.load(f / "gt.npy").shape, value, np.float32))
-        assert main([*args, str(f / "left.png"), str(f / "right.png"),
-                     str(tmp_path / name)]) == 2
+        assert main([*args, str(f / "left.png"), str(f / "right.png"), str(tmp_path / name)]) == 2
         err = capsys.readouterr().err
         assert f"{name}: the ground truth's largest disparity" in err and "--ndisp" in err
     (tmp_path / "broken.png").write_bytes(b"\x89PNG broken")
-    assert main([*args, str(tmp_path / "broken.png"), str(f / "right.png"),
-                 str(f / "gt.npy")]) == 2
+    assert main([*args, str(tmp_path / "broken.png"), str(f / "right.png"), str(f / "gt.npy")]) == 2
     assert "cannot decode" in capsys.readouterr().err
 
 
@@ -380,8 +404,9 @@ def test_verged_pair_end_to_end():
     w, h, z_plane = 640, 480, 0.7
     rig = rig_for(w, h).with_vergence(8.0)
     tex = texture(700, 700, 3)
-    corners = np.array([[-0.3, -0.25, z_plane], [0.4, -0.25, z_plane], [0.4, 0.3, z_plane],
-                        [-0.3, 0.3, z_plane]])
+    corners = np.array(
+        [[-0.3, -0.25, z_plane], [0.4, -0.25, z_plane], [0.4, 0.3, z_plane], [-0.3, 0.3, z_plane]]
+    )
     src = np.float32([[0, 0], [699, 0], [699, 699], [0, 699]])
 
     def view(side: str) -> np.ndarray:
@@ -400,8 +425,9 @@ def test_verged_pair_end_to_end():
     pts = points_of(cloud_from_disparity(d, rig, mask=known, frame="camera_left"))
     assert np.median(np.abs(pts[:, 2] - z_plane)) < 0.003
     world = points_of(cloud_from_disparity(d, rig, mask=known, frame="world"))
-    np.testing.assert_allclose(world, pts @ rig.camera_left2world[:3, :3].T
-                               + rig.camera_left2world[:3, 3], atol=1e-9)
+    np.testing.assert_allclose(
+        world, pts @ rig.camera_left2world[:3, :3].T + rig.camera_left2world[:3, 3], atol=1e-9
+    )
 
 
 def test_horopter_on_verged_scene():

@@ -16,10 +16,13 @@ TOL = 1e-12
 
 def recording(n=6):
     rng = np.random.default_rng(2)
-    return TrackerRecording(station=np.tile([1, 2], n // 2), position=rng.normal(0, 0.1, (n, 3)),
-                            euler_deg=rng.uniform(-170, 170, (n, 3)),
-                            time=np.repeat(np.arange(n // 2) / 15.0, 2),
-                            frame=np.repeat(np.arange(n // 2), 2))
+    return TrackerRecording(
+        station=np.tile([1, 2], n // 2),
+        position=rng.normal(0, 0.1, (n, 3)),
+        euler_deg=rng.uniform(-170, 170, (n, 3)),
+        time=np.repeat(np.arange(n // 2) / 15.0, 2),
+        frame=np.repeat(np.arange(n // 2), 2),
+    )
 
 
 def test_contact_identity_orientation_adds_offset():
@@ -27,11 +30,14 @@ def test_contact_identity_orientation_adds_offset():
     np.testing.assert_allclose(c, [[1.0, 2.0, 3.005]], atol=TOL)
 
 
-@pytest.mark.parametrize(("euler", "expected"), [
-    ([90.0, 0.0, 0.0], [0.0, 0.01, 0.0]),     # azimuth 90: sensor x -> tracker y
-    ([0.0, 90.0, 0.0], [0.0, 0.0, -0.01]),    # elevation 90: sensor x -> tracker -z
-    ([0.0, 0.0, 90.0], [0.01, 0.0, 0.0]),     # roll about x leaves an x offset alone
-])
+@pytest.mark.parametrize(
+    ("euler", "expected"),
+    [
+        ([90.0, 0.0, 0.0], [0.0, 0.01, 0.0]),  # azimuth 90: sensor x -> tracker y
+        ([0.0, 90.0, 0.0], [0.0, 0.0, -0.01]),  # elevation 90: sensor x -> tracker -z
+        ([0.0, 0.0, 90.0], [0.01, 0.0, 0.0]),  # roll about x leaves an x offset alone
+    ],
+)
 def test_contact_known_rotations(euler, expected):
     c = contact_points([[0.0, 0.0, 0.0]], [euler], [0.01, 0.0, 0.0])
     np.testing.assert_allclose(c[0], expected, atol=TOL)

@@ -20,11 +20,16 @@ class RenderParams(StepParams):
     cloud: str = "points"
     name: str = Field("render", pattern=r"^[A-Za-z0-9_.-]+$", description="file stem")
     color_by: Literal["auto", "station", "label", "height", "colors", "none"] = Field(
-        "station", description="station: thumb red, index blue; label: segment (-1 grey); "
-                               "height: z; colors: the cloud's own colours; none: one colour; "
-                               "auto: station, else label, else colors, else height")
-    overlay: list[str] = Field(default_factory=list, description="more clouds drawn in the same "
-                               "picture, each coloured 'auto' (e.g. stereo points beside touch)")
+        "station",
+        description="station: thumb red, index blue; label: segment (-1 grey); "
+        "height: z; colors: the cloud's own colours; none: one colour; "
+        "auto: station, else label, else colors, else height",
+    )
+    overlay: list[str] = Field(
+        default_factory=list,
+        description="more clouds drawn in the same "
+        "picture, each coloured 'auto' (e.g. stereo points beside touch)",
+    )
     meshes: bool = Field(False, description="draw the meshes of earlier steps over the points")
     mesh_style: Literal["transparent", "wireframe"] = "transparent"
     mesh_opacity: float = Field(0.4, gt=0, le=1)
@@ -32,8 +37,12 @@ class RenderParams(StepParams):
     width: int = Field(1280, ge=64, le=4096)
     height: int = Field(960, ge=64, le=4096)
     point_size: float = Field(4.0, ge=0.5, le=32)
-    frame_trim: float = Field(0.01, ge=0, lt=0.5, description="fraction of far points the "
-                              "camera framing ignores (they are still drawn)")
+    frame_trim: float = Field(
+        0.01,
+        ge=0,
+        lt=0.5,
+        description="fraction of far points the camera framing ignores (they are still drawn)",
+    )
 
     @field_validator("views")
     @classmethod
@@ -67,9 +76,18 @@ def render(ctx: RunContext, p: RenderParams) -> None:
                 m["opacity"] = p.mesh_opacity
             meshes.append(m)
     files = [f"{p.name}.png"] if len(p.views) == 1 else [f"{p.name}_{v}.png" for v in p.views]
-    scenes = [{"path_png": ctx.output(f), "clouds": clouds, "meshes": meshes,
-               "width": p.width, "height": p.height, "view": v, "trim": p.frame_trim}
-              for f, v in zip(files, p.views, strict=True)]
+    scenes = [
+        {
+            "path_png": ctx.output(f),
+            "clouds": clouds,
+            "meshes": meshes,
+            "width": p.width,
+            "height": p.height,
+            "view": v,
+            "trim": p.frame_trim,
+        }
+        for f, v in zip(files, p.views, strict=True)
+    ]
     try:
         render_scenes(scenes)
     except InputError as exc:
@@ -78,6 +96,13 @@ def render(ctx: RunContext, p: RenderParams) -> None:
         raise RenderError(f"step {ctx.step}: {exc}") from None
     for f, v in zip(files, p.views, strict=True):
         ctx.result.setdefault("renders", []).append(
-            {"file": f, "cloud": p.cloud, "overlay": list(p.overlay), "view": v,
-             "color_by": p.color_by, "n_points": int(sum(len(c["points"]) for c in clouds)),
-             "n_meshes": len(meshes)})
+            {
+                "file": f,
+                "cloud": p.cloud,
+                "overlay": list(p.overlay),
+                "view": v,
+                "color_by": p.color_by,
+                "n_points": int(sum(len(c["points"]) for c in clouds)),
+                "n_meshes": len(meshes),
+            }
+        )

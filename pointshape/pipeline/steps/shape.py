@@ -23,13 +23,17 @@ class ReadCloudParams(StepParams):
 
     op: Literal["read_cloud"] = "read_cloud"
     units: Literal["m", "cm", "mm", "in"] = Field(
-        "m", description="length unit of the file; --units overrides")
+        "m", description="length unit of the file; --units overrides"
+    )
     crop_min: list[float] | None = Field(
-        None, min_length=3, max_length=3, description="keep points >= this corner (m)")
+        None, min_length=3, max_length=3, description="keep points >= this corner (m)"
+    )
     crop_max: list[float] | None = Field(
-        None, min_length=3, max_length=3, description="keep points <= this corner (m)")
+        None, min_length=3, max_length=3, description="keep points <= this corner (m)"
+    )
     voxel_size: float | None = Field(
-        None, gt=0, le=10, description="Open3D voxel_down_sample edge, m (None: keep all)")
+        None, gt=0, le=10, description="Open3D voxel_down_sample edge, m (None: keep all)"
+    )
     output: str = Field("points", min_length=1, description="name of the cloud made")
     frame: str = Field("world", min_length=1, description="frame the file's points are in")
 
@@ -60,15 +64,18 @@ def read_cloud(ctx: RunContext, p: ReadCloudParams) -> None:
         raise DataFormatError(
             f"no point inside the crop box {p.crop_min} .. {p.crop_max} (m, after the unit "
             f"{unit!r}); the cloud spans {pts.min(axis=0).round(3).tolist()} .. "
-            f"{pts.max(axis=0).round(3).tolist()}", path=path)
+            f"{pts.max(axis=0).round(3).tolist()}",
+            path=path,
+        )
     pcd = to_cloud(pts[keep], **{k: v[keep] for k, v in attrs.items()})
     if p.voxel_size is not None:
         pcd = pcd.voxel_down_sample(p.voxel_size)
         # Open3D's parallel hash map returns the voxels in a varying order, and the
         # mixture's start depends on point order: sort them for reproducible runs.
         order = np.lexsort(points_of(pcd).T[::-1])
-        pcd = to_cloud(points_of(pcd)[order],
-                       **{k: v[order] for k, v in attributes_of(pcd).items()})
+        pcd = to_cloud(
+            points_of(pcd)[order], **{k: v[order] for k, v in attributes_of(pcd).items()}
+        )
     ctx.put_cloud(p.output, pcd, p.frame)
     ctx.result["n_points_read"] = n_read
     ctx.result["n_points"] = n_points(pcd)
@@ -95,7 +102,8 @@ class MergeRules(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     shapes: list[Literal["sphere", "cylinder", "plane"]] = Field(
-        default_factory=lambda: ["sphere", "cylinder", "plane"], min_length=1)
+        default_factory=lambda: ["sphere", "cylinder", "plane"], min_length=1
+    )
     noise: float | None = Field(None, gt=0, le=1, description="m; None: estimated")
     noise_floor: float = Field(2e-4, gt=0, le=1, description="m")
     tol: float = Field(3.0, gt=0, le=100, description="fit at the noise: scale <= tol*noise")
@@ -105,8 +113,12 @@ class MergeRules(BaseModel):
     min_sphere_coverage: float = Field(0.2, ge=0, lt=1)
     min_cylinder_coverage: float = Field(0.3, ge=0, lt=1)
     reject_cones_deg: float | None = Field(
-        10.0, gt=0, le=90, description="no primitive where a cone of this half-angle fits "
-                                       "clearly better (a bottle's shoulder); null: off")
+        10.0,
+        gt=0,
+        le=90,
+        description="no primitive where a cone of this half-angle fits "
+        "clearly better (a bottle's shoulder); null: off",
+    )
     n_neighbors: int = Field(8, ge=1, le=100)
     min_shared: int = Field(3, ge=1, le=10_000)
     max_fit_points: int = Field(300, ge=20, le=1_000_000)
@@ -124,7 +136,8 @@ class RetrieveShapesParams(StepParams):
     outliers: OutlierRules = Field(default_factory=OutlierRules)
     merge: MergeRules = Field(default_factory=MergeRules)
     components_cloud: str | None = Field(
-        "components", description="also store the cloud labelled by GMM component (None: no)")
+        "components", description="also store the cloud labelled by GMM component (None: no)"
+    )
     mesh_resolution: int = Field(48, ge=3, le=512)
 
 
@@ -141,16 +154,24 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
     rules = p.outliers.model_dump()
     outliers = rules.pop("enabled") and rules
     try:
-        res = retrieve(pts, k0=p.k0, features=p.features, outliers=outliers,
-                       merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
-                       random_state=ctx.seed)
+        res = retrieve(
+            pts,
+            k0=p.k0,
+            features=p.features,
+            outliers=outliers,
+            merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
+            random_state=ctx.seed,
+        )
     except InputError as exc:
         raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
     attrs = {k: v for k, v in attributes_of(pcd).items() if k != "label"}
     ctx.put_cloud(p.cloud, to_cloud(pts, **attrs, label=res.labels_.astype("int32")), frame)
     if p.components_cloud:
-        ctx.put_cloud(p.components_cloud,
-                      to_cloud(pts, **attrs, label=res.component_labels.astype("int32")), frame)
+        ctx.put_cloud(
+            p.components_cloud,
+            to_cloud(pts, **attrs, label=res.component_labels.astype("int32")),
+            frame,
+        )
     for i, prim in enumerate(res.primitives):
         verts, tris = primitive_mesh(prim, p.mesh_resolution)
         ctx.meshes[f"primitive_{i}_{prim.type}"] = (verts, tris, TYPE_COLORS[prim.type])
@@ -159,12 +180,17 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
     ctx.result["n_outliers"] = ctx.result.get("n_outliers", 0) + summary["n_outliers"]
     ctx.result["primitives"] = summary["primitives"]
     ctx.result["retrieval"] = {
-        "step": ctx.step, "frame": frame, "n_points": summary["n_points"],
-        "n_mixture_outliers": summary["n_outliers"], "n_unexplained": summary["n_unexplained"],
-        "n_components": summary["n_components"], "noise_m": summary["noise_m"],
+        "step": ctx.step,
+        "frame": frame,
+        "n_points": summary["n_points"],
+        "n_mixture_outliers": summary["n_outliers"],
+        "n_unexplained": summary["n_unexplained"],
+        "n_components": summary["n_components"],
+        "noise_m": summary["noise_m"],
         "mdl_path": [[int(k), float(v)] for k, v in res.gmm.mdl_path_],
-        "merges": [{"components": m["components"], "shape": m["shape"]}
-                   for m in res.merger.merges_],
+        "merges": [
+            {"components": m["components"], "shape": m["shape"]} for m in res.merger.merges_
+        ],
         "rejected": res.merger.rejected_,
         "seconds": {k: round(v, 6) for k, v in res.timings.items()},
     }
@@ -176,10 +202,13 @@ class ExportMeshesParams(StepParams):
 
     op: Literal["export_meshes"] = "export_meshes"
     formats: list[Literal["ply", "obj"]] = Field(
-        default_factory=lambda: ["ply", "obj"], min_length=1)
+        default_factory=lambda: ["ply", "obj"], min_length=1
+    )
     combined: str | None = Field(
-        "primitives", pattern=_NAME,
-        description="also write all meshes as one file with this stem (None: no)")
+        "primitives",
+        pattern=_NAME,
+        description="also write all meshes as one file with this stem (None: no)",
+    )
 
 
 @register_step(ExportMeshesParams)
@@ -201,7 +230,11 @@ def export_meshes(ctx: RunContext, p: ExportMeshesParams) -> None:
             cs.append(np.tile(rgb, (len(verts), 1)))
             offset += len(verts)
         for fmt in dict.fromkeys(p.formats):
-            write_mesh(ctx.output(f"{p.combined}.{fmt}"), np.vstack(vs), np.vstack(ts),
-                       vertex_colors=np.vstack(cs))
+            write_mesh(
+                ctx.output(f"{p.combined}.{fmt}"),
+                np.vstack(vs),
+                np.vstack(ts),
+                vertex_colors=np.vstack(cs),
+            )
             written.append(f"{p.combined}.{fmt}")
     ctx.result.setdefault("exports", {})["meshes"] = written

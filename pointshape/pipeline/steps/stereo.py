@@ -40,8 +40,10 @@ def stereo_state(ctx: RunContext) -> StereoState:
 def _need(ctx: RunContext, what: str, earlier: str) -> Any:
     value = getattr(stereo_state(ctx), what)
     if value is None:
-        raise ConfigError(f"step {ctx.step}: needs the stereo {what}, which no earlier step "
-                          f"produced (add {earlier} before it)")
+        raise ConfigError(
+            f"step {ctx.step}: needs the stereo {what}, which no earlier step "
+            f"produced (add {earlier} before it)"
+        )
     return value
 
 
@@ -73,8 +75,11 @@ class CalibrateStereoParams(StepParams):
     square: float = Field(0.030, gt=0, le=10, description="square side, metres")
     fix_k3: bool = True
     min_views: int = Field(3, ge=1, le=1000)
-    name: str = Field("stereo_calibration", pattern=r"^[A-Za-z0-9_.-]+$",
-                      description="stem of the .yml and .json files")
+    name: str = Field(
+        "stereo_calibration",
+        pattern=r"^[A-Za-z0-9_.-]+$",
+        description="stem of the .yml and .json files",
+    )
 
 
 @register_step(CalibrateStereoParams)
@@ -97,12 +102,16 @@ def calibrate_stereo(ctx: RunContext, p: CalibrateStereoParams) -> None:
     state.left, state.right = state.rig.rectify(*read_stereo_pair(*first))
     _register_frames(ctx, state.rig)
     ctx.result["stereo_calibration"] = {
-        "rms_px": calib.rms_px, "baseline_m": calib.baseline_m,
-        "fx_left_px": float(calib.K_left[0, 0]), "fx_right_px": float(calib.K_right[0, 0]),
+        "rms_px": calib.rms_px,
+        "baseline_m": calib.baseline_m,
+        "fx_left_px": float(calib.K_left[0, 0]),
+        "fx_right_px": float(calib.K_right[0, 0]),
         "epipolar_error_px": calib.epipolar_error_px,
         "rectified_y_error_px": calib.rectified_y_error_px,
-        "views_used": calib.views_used, "views_skipped": calib.views_skipped,
-        "unmatched_images": unmatched, "files": [f"{p.name}.yml", f"{p.name}.json"],
+        "views_used": calib.views_used,
+        "views_skipped": calib.views_skipped,
+        "unmatched_images": unmatched,
+        "files": [f"{p.name}.yml", f"{p.name}.json"],
     }
 
 
@@ -116,11 +125,17 @@ class ReadStereoParams(StepParams):
     left: str = "left.png"
     right: str = "right.png"
     rig: str = Field("rig.json", description="rig JSON, calibration JSON or rig config YAML")
-    rectify: bool = Field(True, description="undistort and rectify with the rig (false: the "
-                                            "images are rectified already)")
-    vergence_deg: float | None = Field(None, gt=-90, lt=90,
-                                       description="vergence the images were taken at, when "
-                                       "the rig file holds another (StereoRig.with_vergence)")
+    rectify: bool = Field(
+        True,
+        description="undistort and rectify with the rig (false: the images are rectified already)",
+    )
+    vergence_deg: float | None = Field(
+        None,
+        gt=-90,
+        lt=90,
+        description="vergence the images were taken at, when "
+        "the rig file holds another (StereoRig.with_vergence)",
+    )
 
 
 @register_step(ReadStereoParams)
@@ -137,8 +152,11 @@ def read_stereo(ctx: RunContext, p: ReadStereoParams) -> None:
         rig = rig.with_vergence(p.vergence_deg)
     h, w = img_l.shape[:2]
     if (w, h) != rig.image_size:
-        raise DataFormatError(f"images are {w}x{h} but the rig {rig_path.name} is for "
-                              f"{rig.image_size[0]}x{rig.image_size[1]}", path=left)
+        raise DataFormatError(
+            f"images are {w}x{h} but the rig {rig_path.name} is for "
+            f"{rig.image_size[0]}x{rig.image_size[1]}",
+            path=left,
+        )
     for path in (left, right, rig_path):
         ctx.add_input(path)
     state = stereo_state(ctx)
@@ -146,9 +164,14 @@ def read_stereo(ctx: RunContext, p: ReadStereoParams) -> None:
     state.left, state.right = rig.rectify(img_l, img_r) if p.rectify else (img_l, img_r)
     state.disparity = state.mask = None
     _register_frames(ctx, rig)
-    ctx.result["stereo"] = {"left": str(left), "right": str(right), "rig": str(rig_path),
-                            "image_size": [w, h], "baseline_m": rig.baseline_m,
-                            "vergence_deg": rig.vergence_deg}
+    ctx.result["stereo"] = {
+        "left": str(left),
+        "right": str(right),
+        "rig": str(rig_path),
+        "image_size": [w, h],
+        "baseline_m": rig.baseline_m,
+        "vergence_deg": rig.vergence_deg,
+    }
 
 
 # --- disparity ------------------------------------------------------------------------------
@@ -160,8 +183,11 @@ class DisparityParams(StepParams):
     op: Literal["disparity"] = "disparity"
     method: Literal["sgbm", "bm"] = "sgbm"
     num_disparities: int = Field(64, ge=16, le=1024, multiple_of=16)
-    nearest_m: float | None = Field(None, gt=0, description="derive num_disparities from the "
-                                    "rig so that depths down to this are matched")
+    nearest_m: float | None = Field(
+        None,
+        gt=0,
+        description="derive num_disparities from the rig so that depths down to this are matched",
+    )
     block_size: int | None = Field(None, ge=1, le=255)
     min_disparity: int = Field(0, ge=-1024, le=1024)
     lr_max_diff: int | None = Field(1, ge=0, le=1000)
@@ -183,14 +209,16 @@ def disparity(ctx: RunContext, p: DisparityParams) -> None:
     nd = p.num_disparities
     if p.nearest_m is not None:
         nd = min(num_disparities_for(_need(ctx, "rig", "read_stereo"), p.nearest_m), 1024)
-    kwargs = p.model_dump(exclude={"op", "id", "method", "num_disparities", "block_size",
-                                   "nearest_m"})
+    kwargs = p.model_dump(
+        exclude={"op", "id", "method", "num_disparities", "block_size", "nearest_m"}
+    )
     d = compute_disparity(left, right, p.method, nd, p.block_size, **kwargs)
     state = stereo_state(ctx)
     state.disparity, state.mask = d, None
     known = np.isfinite(d)
     ctx.result.setdefault("stereo", {})["disparity"] = {
-        "method": p.method, "num_disparities": nd,
+        "method": p.method,
+        "num_disparities": nd,
         "coverage": float(known.mean()),
         "median_px": float(np.median(d[known])) if known.any() else None,
     }
@@ -203,8 +231,9 @@ class HoropterParams(StepParams):
     """Keep the pixels in front of the horopter (inside the Vieth-Mueller circle)."""
 
     op: Literal["horopter"] = "horopter"
-    fixation_distance_m: float | None = Field(None, gt=0, le=1e4,
-                                              description="default: from the rig")
+    fixation_distance_m: float | None = Field(
+        None, gt=0, le=1e4, description="default: from the rig"
+    )
     surface: Literal["vieth_mueller", "fronto_parallel"] = "vieth_mueller"
     median_size: int = Field(5, ge=0, le=51, description="0 or 1 = off, else odd")
     min_region_px: int = Field(100, ge=0)
@@ -224,13 +253,14 @@ def horopter(ctx: RunContext, p: HoropterParams) -> None:
 
     d = _need(ctx, "disparity", "disparity")
     rig = _need(ctx, "rig", "read_stereo")
-    mask = horopter_mask(d, rig, p.fixation_distance_m, p.surface, p.median_size,
-                         p.min_region_px)
+    mask = horopter_mask(d, rig, p.fixation_distance_m, p.surface, p.median_size, p.min_region_px)
     stereo_state(ctx).mask = mask
     zf = rig.fixation_distance if p.fixation_distance_m is None else p.fixation_distance_m
     ctx.result.setdefault("stereo", {})["horopter"] = {
-        "fixation_distance_m": zf, "surface": p.surface,
-        "disparity_px": horopter_disparity(rig, zf), "kept_fraction": float(mask.mean()),
+        "fixation_distance_m": zf,
+        "surface": p.surface,
+        "disparity_px": horopter_disparity(rig, zf),
+        "kept_fraction": float(mask.mean()),
     }
 
 
@@ -259,17 +289,24 @@ def stereo_cloud(ctx: RunContext, p: StereoCloudParams) -> None:
     mask = _need(ctx, "mask", "horopter") if p.horopter_only else None
     max_depth = math.inf if p.max_depth_m is None else p.max_depth_m
     if max_depth <= p.min_depth_m:
-        raise ConfigError(f"step {ctx.step}: max_depth_m {p.max_depth_m} must exceed "
-                          f"min_depth_m {p.min_depth_m}")
-    pcd = cloud_from_disparity(d, rig, stereo_state(ctx).left, mask, p.frame, p.min_depth_m,
-                               max_depth)
+        raise ConfigError(
+            f"step {ctx.step}: max_depth_m {p.max_depth_m} must exceed min_depth_m {p.min_depth_m}"
+        )
+    pcd = cloud_from_disparity(
+        d, rig, stereo_state(ctx).left, mask, p.frame, p.min_depth_m, max_depth
+    )
     n = n_points(pcd)
     if n == 0:
-        raise InputError(f"step {ctx.step}: no pixel gave a 3-D point (no disparity, or none "
-                         f"in the depth range {p.min_depth_m}..{max_depth} m)")
+        raise InputError(
+            f"step {ctx.step}: no pixel gave a 3-D point (no disparity, or none "
+            f"in the depth range {p.min_depth_m}..{max_depth} m)"
+        )
     ctx.put_cloud(p.output, pcd, p.frame)
-    ctx.result.setdefault("stereo", {})["cloud"] = {"name": p.output, "frame": p.frame,
-                                                   "n_points": n}
+    ctx.result.setdefault("stereo", {})["cloud"] = {
+        "name": p.output,
+        "frame": p.frame,
+        "n_points": n,
+    }
 
 
 # --- export_image ---------------------------------------------------------------------------
@@ -279,8 +316,9 @@ class ExportImageParams(StepParams):
     """Write one of the stereo images as PNG into the run folder."""
 
     op: Literal["export_image"] = "export_image"
-    image: Literal["left", "right", "rectified_pair", "disparity", "horopter_mask",
-                   "segmented"] = "disparity"
+    image: Literal["left", "right", "rectified_pair", "disparity", "horopter_mask", "segmented"] = (
+        "disparity"
+    )
     name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+$", description="file stem")
     lines: int = Field(16, ge=0, le=200, description="rectified_pair: horizontal lines")
 

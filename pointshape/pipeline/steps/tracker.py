@@ -14,17 +14,24 @@ class ReadTrackerParams(StepParams):
     """Read the run's input (a tracker file, or a folder holding exactly one)."""
 
     op: Literal["read_tracker"] = "read_tracker"
-    device: str = Field("../configs/devices/polhemus_liberty.yaml",
-                        description="device YAML, relative to the pipeline file")
+    device: str = Field(
+        "../configs/devices/polhemus_liberty.yaml",
+        description="device YAML, relative to the pipeline file",
+    )
     format: Literal["auto", "liberty-ascii", "liberty-binary", "csv"] = "auto"
     units: Literal["in", "cm", "m"] | None = Field(
-        None, description="unit of the file; None: the device config's; --units overrides")
+        None, description="unit of the file; None: the device config's; --units overrides"
+    )
     on_error: Literal["raise", "skip"] = "raise"
-    sample_rate_hz: float | None = Field(None, gt=0, le=100_000,
-                                         description="None: the device config's")
+    sample_rate_hz: float | None = Field(
+        None, gt=0, le=100_000, description="None: the device config's"
+    )
     sensor_offset_m: list[float] | None = Field(
-        None, min_length=3, max_length=3,
-        description="sensor -> skin contact in the sensor frame, m; None: the device's")
+        None,
+        min_length=3,
+        max_length=3,
+        description="sensor -> skin contact in the sensor frame, m; None: the device's",
+    )
     output: str = Field("points", min_length=1, description="name of the cloud made")
 
     @field_validator("sensor_offset_m")
@@ -50,8 +57,14 @@ def read_tracker(ctx: RunContext, p: ReadTrackerParams) -> None:
     ctx.add_input(path)
     units = ctx.units or p.units or device.units
     offset = p.sensor_offset_m if p.sensor_offset_m is not None else device.sensor_offset_m
-    rec = read(path, p.format, units=units, device=device, on_error=p.on_error,
-               sample_rate_hz=p.sample_rate_hz)
+    rec = read(
+        path,
+        p.format,
+        units=units,
+        device=device,
+        on_error=p.on_error,
+        sample_rate_hz=p.sample_rate_hz,
+    )
     T = device.tracker2world_matrix
     ctx.frames.add("tracker", "world", T)
     ctx.put_cloud(p.output, recording_to_cloud(rec, T, offset), "world")

@@ -41,8 +41,9 @@ def _rig(ctx: RunContext, rig: str | None):
     stereo = ctx.state.get("stereo")
     if getattr(stereo, "rig", None) is not None:
         return stereo.rig
-    raise ConfigError(f"step {ctx.step}: no stereo rig; set 'rig:' or run detect_markers (or "
-                      "read_stereo) first")
+    raise ConfigError(
+        f"step {ctx.step}: no stereo rig; set 'rig:' or run detect_markers (or read_stereo) first"
+    )
 
 
 def _pairs(ctx: RunContext, name: str):
@@ -53,10 +54,16 @@ def _pairs(ctx: RunContext, name: str):
     attrs = attributes_of(pcd)
     missing = [k for k in ("tracker", "uv_left", "uv_right") if k not in attrs]
     if missing:
-        raise ConfigError(f"step {ctx.step}: cloud {name!r} lacks attribute(s) "
-                          f"{', '.join(missing)}; make it with detect_markers")
-    return Pairs(attrs["tracker"].astype(np.float64), points_of(pcd),
-                 attrs["uv_left"].astype(np.float64), attrs["uv_right"].astype(np.float64))
+        raise ConfigError(
+            f"step {ctx.step}: cloud {name!r} lacks attribute(s) "
+            f"{', '.join(missing)}; make it with detect_markers"
+        )
+    return Pairs(
+        attrs["tracker"].astype(np.float64),
+        points_of(pcd),
+        attrs["uv_left"].astype(np.float64),
+        attrs["uv_right"].astype(np.float64),
+    )
 
 
 class DetectMarkersParams(StepParams):
@@ -68,15 +75,17 @@ class DetectMarkersParams(StepParams):
     output: str = "markers"
     on_missing: Literal["skip", "raise"] = "skip"
     select: Literal["unique", "largest"] = "unique"
-    threshold: float | None = Field(None, gt=0, lt=1, description="grey level 0..1; "
-                                    "default halfway between background and peak")
+    threshold: float | None = Field(
+        None, gt=0, lt=1, description="grey level 0..1; default halfway between background and peak"
+    )
     min_area: int = Field(6, ge=1, le=1_000_000, description="pixels")
     max_area: int | None = Field(None, ge=1, le=100_000_000, description="pixels")
     max_aspect: float = Field(3.0, ge=1, le=100)
     min_fill: float = Field(0.6, ge=0, le=2)
     min_contrast: float = Field(0.15, gt=0, le=1)
-    brightness: Literal["white", "gray"] = Field("white", description="colour images: min "
-                                                 "of B, G, R (white tape) or luminance")
+    brightness: Literal["white", "gray"] = Field(
+        "white", description="colour images: min of B, G, R (white tape) or luminance"
+    )
     pairs_name: str = Field("pairs", pattern=_NAME, description="stem of the pairs CSV")
 
 
@@ -88,27 +97,45 @@ def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
     folder = ctx.resolve(p.session) if p.session is not None else ctx.require_input()
     session = load_session(folder, None if p.rig is None else ctx.resolve(p.rig))
     ctx.add_input(folder)
-    obs = observe_session(session, on_missing=p.on_missing, select=p.select,
-                          threshold=p.threshold, min_area=p.min_area, max_area=p.max_area,
-                          max_aspect=p.max_aspect, min_fill=p.min_fill,
-                          min_contrast=p.min_contrast, brightness=p.brightness)
+    obs = observe_session(
+        session,
+        on_missing=p.on_missing,
+        select=p.select,
+        threshold=p.threshold,
+        min_area=p.min_area,
+        max_area=p.max_area,
+        max_aspect=p.max_aspect,
+        min_fill=p.min_fill,
+        min_contrast=p.min_contrast,
+        brightness=p.brightness,
+    )
     pairs = obs.pairs
-    ctx.put_cloud(p.output, to_cloud(pairs.camera, tracker=pairs.tracker, uv_left=pairs.uv_left,
-                                     uv_right=pairs.uv_right,
-                                     position=obs.index.astype(np.int32)), "camera_left")
+    ctx.put_cloud(
+        p.output,
+        to_cloud(
+            pairs.camera,
+            tracker=pairs.tracker,
+            uv_left=pairs.uv_left,
+            uv_right=pairs.uv_right,
+            position=obs.index.astype(np.int32),
+        ),
+        "camera_left",
+    )
     write_pairs_csv(ctx.output(f"{p.pairs_name}.csv"), pairs)
     ctx.state.setdefault("tracker_camera", {})["rig"] = session.rig
     ctx.add_input(session.rig_path)
     ctx.result.setdefault("n_points", len(pairs))
     sec = _section(ctx)
-    sec.update({
-        "session": str(session.folder),
-        "rig": str(session.rig_path),
-        "n_positions": len(session.left),
-        "n_detected": len(pairs),
-        "skipped": obs.skipped,
-        "triangulation_mean_px": float(obs.triangulation_px.mean()),
-    })
+    sec.update(
+        {
+            "session": str(session.folder),
+            "rig": str(session.rig_path),
+            "n_positions": len(session.left),
+            "n_detected": len(pairs),
+            "skipped": obs.skipped,
+            "triangulation_mean_px": float(obs.triangulation_px.mean()),
+        }
+    )
     if session.tracker2camera_truth is not None:
         sec["tracker2camera_truth"] = session.tracker2camera_truth.tolist()
     if session.marker_truth is not None:
@@ -135,8 +162,13 @@ def calibrate_tracker_camera_step(ctx: RunContext, p: CalibrateTrackerCameraPara
     pairs = _pairs(ctx, p.markers)
     rig = _rig(ctx, p.rig)
     threshold = None if p.ransac_threshold_mm is None else p.ransac_threshold_mm / 1000.0
-    cal = calibrate_tracker_camera(pairs.tracker, pairs.camera, ransac_threshold_m=threshold,
-                                   max_trials=p.max_trials, random_state=ctx.seed)
+    cal = calibrate_tracker_camera(
+        pairs.tracker,
+        pairs.camera,
+        ransac_threshold_m=threshold,
+        max_trials=p.max_trials,
+        random_state=ctx.seed,
+    )
     summary = calibration_summary(cal, pairs, rig, rig.tracker2camera)
     ctx.frames.add("tracker", "camera_left", cal.tracker2camera)
     _section(ctx).update(summary)
@@ -171,9 +203,16 @@ def tracker_camera_error_vs_n(ctx: RunContext, p: ErrorVsNParams) -> None:
     if p.n_min > n_max:
         raise ConfigError(f"step {ctx.step}: n_min {p.n_min} > n_max {n_max} (inlier pairs: {n})")
     curve = reprojection_error_vs_n(
-        pairs.tracker[keep], pairs.camera[keep], pairs.uv_left[keep], pairs.uv_right[keep], rig,
-        n_values=range(p.n_min, n_max + 1), n_repeats=p.repeats, evaluate=p.evaluate,
-        reference=rig.tracker2camera, random_state=ctx.seed,
+        pairs.tracker[keep],
+        pairs.camera[keep],
+        pairs.uv_left[keep],
+        pairs.uv_right[keep],
+        rig,
+        n_values=range(p.n_min, n_max + 1),
+        n_repeats=p.repeats,
+        evaluate=p.evaluate,
+        reference=rig.tracker2camera,
+        random_state=ctx.seed,
     )
     atomic_write_text(ctx.output(f"{p.name}.csv"), curve.to_csv())
     atomic_write_json(ctx.output(f"{p.name}.json"), curve.to_json())
@@ -196,11 +235,15 @@ class FingertipOverlayParams(StepParams):
     image: str = Field(description="image of the camera to draw on (path)")
     camera: Literal["left", "right"] = "left"
     rig: str | None = None
-    cloud: str | None = Field(None, description="cloud with a 'station' attribute (any frame "
-                              "that ctx.frames links to camera_left)")
+    cloud: str | None = Field(
+        None,
+        description="cloud with a 'station' attribute (any frame "
+        "that ctx.frames links to camera_left)",
+    )
     recording: str | None = Field(None, description="tracker recording (tracker frame)")
-    units: Literal["in", "cm", "m"] | None = Field(None, description="unit of the recording "
-                                                   "(--units overrides it)")
+    units: Literal["in", "cm", "m"] | None = Field(
+        None, description="unit of the recording (--units overrides it)"
+    )
     thumb_station: int = Field(1, ge=0, le=255)
     index_station: int = Field(2, ge=0, le=255)
     radius_px: int = Field(2, ge=1, le=50)
@@ -230,8 +273,9 @@ def fingertip_overlay_step(ctx: RunContext, p: FingertipOverlayParams) -> None:
         path = ctx.resolve(p.recording)
         units = ctx.units or p.units
         if units is None:
-            raise ConfigError(f"step {ctx.step}: set 'units' (in, cm or m) of {path} or pass "
-                              "--units")
+            raise ConfigError(
+                f"step {ctx.step}: set 'units' (in, cm or m) of {path} or pass --units"
+            )
         ctx.add_input(path)
         rec = read_tracker(path, units=units)
         station, pts = rec.station, rec.position
@@ -243,13 +287,25 @@ def fingertip_overlay_step(ctx: RunContext, p: FingertipOverlayParams) -> None:
         tracker2camera, source = ctx.frames.get("tracker", "camera_left"), "run frames"
     except ConfigError:
         if rig.tracker2camera is None:
-            raise ConfigError(f"step {ctx.step}: no tracker2camera: run calibrate_tracker_camera "
-                              "first or use a rig file that has tracker2camera") from None
+            raise ConfigError(
+                f"step {ctx.step}: no tracker2camera: run calibrate_tracker_camera "
+                "first or use a rig file that has tracker2camera"
+            ) from None
         tracker2camera, source = rig.tracker2camera, "rig"
-    drawn, counts = fingertip_overlay(image, pts[station == p.thumb_station],
-                                      pts[station == p.index_station], tracker2camera, rig,
-                                      p.camera, p.radius_px)
+    drawn, counts = fingertip_overlay(
+        image,
+        pts[station == p.thumb_station],
+        pts[station == p.index_station],
+        tracker2camera,
+        rig,
+        p.camera,
+        p.radius_px,
+    )
     write_png(ctx.output(f"{p.name}.png"), drawn)
-    _section(ctx)["overlay"] = {"image": str(image_path), "file": f"{p.name}.png",
-                                "tracker2camera": source,
-                                "thumb_points_drawn": counts[0], "index_points_drawn": counts[1]}
+    _section(ctx)["overlay"] = {
+        "image": str(image_path),
+        "file": f"{p.name}.png",
+        "tracker2camera": source,
+        "thumb_points_drawn": counts[0],
+        "index_points_drawn": counts[1],
+    }
