@@ -55,13 +55,13 @@ def train_classifier(
     import time
 
     from pointshape.errors import InputError
-    from pointshape.primitives.classifier import ShapeClassifier
+    from pointshape.sim.training import train_classifier as train
 
     path = out if out is not None else Path(f"shape_classifier_{features.value}.npz")
     if path.suffix.lower() != ".npz":
         raise InputError(f"--out {path}: expected a .npz file name")
     t0 = time.perf_counter()
-    clf = ShapeClassifier(features.value, n_shapes=shapes, random_state=seed).fit()
+    clf = train(features.value, n_shapes=shapes, random_state=seed)
     seconds = time.perf_counter() - t0
     clf.save(path)
     if json_:
@@ -204,7 +204,7 @@ def evaluate_classifier_cmd(
     json_: Annotated[bool, typer.Option("--json", help="Last line: one JSON object.")] = False,
 ) -> None:
     """Score the classifier on fresh random shapes (the paper: 3000 trials, 97.53 %)."""
-    from pointshape.primitives.classifier import evaluate_classifier
+    from pointshape.sim.training import evaluate_classifier
 
     clf = _load_model(model, features)
     report = evaluate_classifier(clf, trials, random_state=seed)

@@ -12,8 +12,6 @@ Public API (re-exported here)::
 from pointshape.primitives.classifier import (
     ShapeClassifier,
     default_model_path,
-    evaluate_classifier,
-    synthetic_features,
 )
 from pointshape.primitives.features import (
     FEATURE_NAMES,
@@ -39,14 +37,12 @@ __all__ = [
     "ShapeClassifier",
     "default_model_path",
     "eigen_features",
-    "evaluate_classifier",
     "features_of_many",
     "forstner_distance",
     "ideal_covariance",
     "match_all",
     "match_covariance",
     "segment_features",
-    "synthetic_features",
 ]
 
 # Geometric fitting, merging and whole-shape retrieval (another module's owner).

@@ -38,7 +38,7 @@ import zipfile
 import zlib
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -49,11 +49,7 @@ from pointshape.primitives.features import (
     FeatureKind,
     check_kind,
     eigen_features,
-    segment_features,
 )
-
-if TYPE_CHECKING:  # pointshape.sim imports the whole simulator (~1 s): only when training
-    from pointshape.sim.training import RandomShapes, ShapeProtocol
 
 #: Folder of the shipped models (package data).
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -122,12 +118,14 @@ class ShapeClassifier:
     alpha : float
         Dirichlet pseudo-count added to every bin (> 0, so no likelihood is zero).
     n_shapes : int
-        Random synthetic shapes :meth:`fit` draws when given no data (the paper: 20,000).
+        Provenance, recorded with the model: how many random synthetic shapes
+        :func:`pointshape.sim.training.train_classifier` drew (the paper: 20,000).
+        :meth:`fit` takes data and draws nothing.
     protocol : ShapeProtocol or dict, optional
-        How they are drawn (:data:`~pointshape.sim.training.PAPER_PROTOCOL` by default); a
-        dict is ``ShapeProtocol.to_dict()`` (a loaded model keeps its protocol so).
+        How the training shapes were drawn, recorded with the model; a dict is
+        ``ShapeProtocol.to_dict()`` (a loaded model keeps its protocol so).
     random_state : int
-        Seed of the synthetic training shapes.
+        Provenance: seed of the synthetic training shapes.
 
     Attributes
     ----------
@@ -148,8 +146,8 @@ class ShapeClassifier:
     --------
     >>> import numpy as np
     >>> from pointshape.primitives import ShapeClassifier
-    >>> from pointshape.sim.training import sample_sphere
-    >>> pts = sample_sphere(500, 0.05, np.random.default_rng(0))
+    >>> v = np.random.default_rng(0).normal(size=(500, 3))
+    >>> pts = 0.05 * v / np.linalg.norm(v, axis=1, keepdims=True)
     >>> clf = ShapeClassifier.load_default()
     >>> clf.predict(pts)
     'sphere'
@@ -166,7 +164,7 @@ class ShapeClassifier:
         smoothing: float = 1.0,
         alpha: float = 1e-3,
         n_shapes: int = 20000,
-        protocol: ShapeProtocol | dict | None = None,
+        protocol: Any = None,
         random_state: int = 0,
     ) -> None:
         self.features = features
@@ -179,22 +177,22 @@ class ShapeClassifier:
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
-    def training_protocol(self) -> ShapeProtocol:
-        """The training protocol as a :class:`~pointshape.sim.training.ShapeProtocol`."""
-        from pointshape.sim.training import PAPER_PROTOCOL, ShapeProtocol
+    def protocol_dict(self) -> dict[str, list[float]]:
+        """The training protocol as recorded with the model (``ShapeProtocol.to_dict()``).
 
-        if self.protocol is None:
-            return PAPER_PROTOCOL
-        if isinstance(self.protocol, dict):
-            try:
-                return ShapeProtocol(**{k: tuple(v) for k, v in self.protocol.items()})
-            except TypeError as exc:
-                raise InputError(f"protocol: {exc}") from None
-        if not isinstance(self.protocol, ShapeProtocol):
+        The classifier does not draw shapes: :func:`pointshape.sim.training.train_classifier`
+        does, and records its protocol here; a classifier fitted on other data records ``{}``.
+        """
+        proto: Any = self.protocol
+        if proto is None:
+            return {}
+        if hasattr(proto, "to_dict"):
+            proto = proto.to_dict()
+        if not isinstance(proto, dict):
             raise InputError(
                 f"protocol must be a ShapeProtocol or a dict, got {type(self.protocol).__name__}"
             )
-        return self.protocol
+        return {str(k): [float(x) for x in v] for k, v in proto.items()}
 
     def _check_params(self) -> None:
         check_kind(self.features)
@@ -211,15 +209,15 @@ class ShapeClassifier:
         if not (np.isfinite(self.alpha) and self.alpha > 0):
             raise InputError(f"alpha must be > 0 (a pseudo-count), got {self.alpha!r}")
 
-    def fit(self, clouds=None, y=None) -> ShapeClassifier:
-        """Learn the histograms.
+    def fit(self, clouds, y=None) -> ShapeClassifier:
+        """Learn the histograms from labelled point sets.
 
         Parameters
         ----------
-        clouds : iterable of array-like, shape (n_points_i, 3), optional
-            Training shapes (a generator is fine). Without it, ``n_shapes`` random synthetic
-            shapes are drawn with ``protocol`` and ``random_state`` (the paper's training).
-        y : array-like, shape (n_shapes,), optional
+        clouds : iterable of array-like, shape (n_points_i, 3)
+            Training shapes (a generator is fine). The paper's training set of random
+            synthetic shapes is :func:`pointshape.sim.training.train_classifier`.
+        y : array-like, shape (n_shapes,)
             Class of each cloud: names from :attr:`classes_` or indices 0, 1, 2.
 
         Returns
@@ -227,15 +225,6 @@ class ShapeClassifier:
         self
         """
         self._check_params()
-        if clouds is None:
-            from pointshape.sim.training import RandomShapes
-
-            if y is not None:
-                raise InputError("y given without clouds")
-            shapes = RandomShapes(
-                self.n_shapes, protocol=self.training_protocol(), random_state=self.random_state
-            )
-            return self.fit_features(*synthetic_features(shapes, self.features))
         if y is None:
             raise InputError("fit(clouds, y) needs the class of each cloud")
         X = np.array([eigen_features(c, self.features, covariance=False) for c in clouds])
@@ -416,7 +405,7 @@ class ShapeClassifier:
         from pointshape.io.outdir import atomic_write_bytes
 
         self._check_fitted()
-        proto = self.training_protocol().to_dict()
+        proto = self.protocol_dict()
 
         arrays: dict[str, np.ndarray] = {
             "format": np.array(MODEL_FORMAT),
@@ -557,132 +546,3 @@ def _is_list_of_clouds(points) -> bool:
             )
         )
     return False
-
-
-def synthetic_features(
-    shapes: RandomShapes, features: FeatureKind = "paper"
-) -> tuple[np.ndarray, np.ndarray]:
-    """Features and labels of a :class:`~pointshape.sim.training.RandomShapes` set, fast.
-
-    Computed block by block in the shapes' own frames (the features are rotation- and
-    translation-invariant and the noise isotropic, so this equals
-    ``eigen_features(shapes[i].points)`` to rounding).
-
-    Returns
-    -------
-    X : ndarray, shape (n_shapes, n_features)
-    y : ndarray of int, shape (n_shapes,)
-    """
-    check_kind(features)
-    rows = []
-    for batch in shapes.blocks():
-        f, _ = segment_features(batch.local_points, batch.segment_counts(), features)
-        out = np.empty_like(f)
-        out[batch.order] = f
-        rows.append(out)
-    return np.concatenate(rows), shapes.labels.copy()
-
-
-#: Cylinder ``h / (2 r)`` bucket edges for the per-aspect accuracy of :func:`evaluate_classifier`
-#: (1.22 = sqrt(6) / 2 is the cylinder with the covariance of a sphere).
-CYLINDER_BUCKETS = (0.0, 0.25, 0.5, 0.8, 1.0, 1.15, 1.3, 1.5, 2.0, 3.0, np.inf)
-#: Sphere point-count bucket edges (few points: a noisier covariance).
-SPHERE_BUCKETS = (0, 200, 400, 700, 1000, np.inf)
-#: Rectangle ``b / a`` bucket edges.
-PLANE_BUCKETS = (0.0, 0.4, 0.6, 0.8, 0.9, 1.0)
-
-
-def _buckets(mask, aspect, truth, pred, edges) -> list[dict]:
-    """Accuracy and predictions per aspect range [low, high) (the last range includes high)."""
-    rows = []
-    last = len(edges) - 2
-    for k, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-        upper = aspect <= hi if k == last else aspect < hi
-        m = mask & (aspect >= lo) & upper
-        n = int(m.sum())
-        if n == 0:
-            continue
-        rows.append(
-            {
-                "low": float(lo),
-                "high": None if np.isinf(hi) else float(hi),
-                "n": n,
-                "accuracy": float((pred[m] == truth[m]).mean()),
-                "predicted": {SHAPE_CLASSES[c]: int((pred[m] == c).sum()) for c in range(3)},
-            }
-        )
-    return rows
-
-
-def evaluate_classifier(
-    clf: ShapeClassifier,
-    trials: int = 3000,
-    *,
-    random_state: int = 1,
-    protocol: ShapeProtocol | None = None,
-) -> dict:
-    """Score a classifier on fresh random shapes: the paper's protocol (1000 per class).
-
-    The shapes are rotated and translated (world frame), so the test also checks the
-    features' invariance.
-
-    Parameters
-    ----------
-    clf : ShapeClassifier
-        A fitted classifier.
-    trials : int
-        Random shapes, classes in turn (3000: 1000 per class).
-    random_state : int
-        Seed of the test shapes; must differ from the training seed.
-    protocol : ShapeProtocol, optional
-        Defaults to the classifier's training protocol.
-
-    Returns
-    -------
-    report : dict
-        ``accuracy``; ``confusion`` (3 x 3 list, rows = truth, columns = prediction, in
-        ``classes`` order); ``per_class`` accuracy; ``cylinder_buckets``, ``plane_buckets``
-        and ``sphere_buckets`` (accuracy and predictions per ``h / (2 r)``, ``b / a`` or
-        point-count range [low, high)); ``features``,
-        ``trials``, ``random_state``, ``train_random_state``, ``protocol``.
-    """
-    from pointshape.sim.training import RandomShapes
-
-    clf._check_fitted()
-    if random_state == clf.random_state:
-        raise InputError(
-            f"evaluation seed {random_state} equals the training seed: choose another one"
-        )
-    proto = protocol or clf.training_protocol()
-    shapes = RandomShapes(trials, protocol=proto, random_state=random_state)
-    rows, aspect, counts = [], [], []
-    for batch in shapes.blocks():
-        world = np.concatenate([batch.world_points(j) for j in range(len(batch))])
-        f, _ = segment_features(world, batch.counts, clf.features)
-        rows.append(f)
-        aspect.append(batch.aspect)
-        counts.append(batch.counts)
-    X, aspect, truth = np.concatenate(rows), np.concatenate(aspect), shapes.labels
-    counts = np.concatenate(counts).astype(float)
-    pred = clf.predict_proba_features(X).argmax(axis=1)
-    confusion = np.zeros((3, 3), dtype=int)
-    np.add.at(confusion, (truth, pred), 1)
-    return {
-        "features": clf.features,
-        "trials": int(trials),
-        "accuracy": float((pred == truth).mean()),
-        "classes": list(SHAPE_CLASSES),
-        "confusion": confusion.tolist(),
-        "per_class": {
-            SHAPE_CLASSES[c]: float(confusion[c, c] / confusion[c].sum())
-            for c in range(3)
-            if confusion[c].sum()
-        },
-        "cylinder_buckets": _buckets(truth == 1, aspect, truth, pred, CYLINDER_BUCKETS),
-        "plane_buckets": _buckets(truth == 2, aspect, truth, pred, PLANE_BUCKETS),
-        "sphere_buckets": _buckets(truth == 0, counts, truth, pred, SPHERE_BUCKETS),
-        "random_state": int(random_state),
-        "train_random_state": int(clf.random_state),
-        "n_shapes_train": int(clf.n_shapes_),
-        "protocol": proto.to_dict(),
-    }

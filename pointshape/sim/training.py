@@ -1,4 +1,8 @@
-"""Random synthetic noisy shapes for training and evaluating the shape classifier.
+"""Random synthetic noisy shapes, and the paper's training and evaluation of the shape
+classifier on them (:func:`train_classifier`, :func:`evaluate_classifier`).
+
+The classifier (:class:`~pointshape.primitives.classifier.ShapeClassifier`) only learns from
+data it is given; this module draws the data and calls it.
 
 The paper (IV-A) learns its histograms from "20.000 synthetic shapes representing sphere,
 cylinder and plane, all with Gaussian noise" and scores on "3000 trials (i.e., 1000 randomly
@@ -37,22 +41,35 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pointshape.errors import InputError
-from pointshape.primitives.features import SHAPE_CLASSES
+from pointshape.primitives.classifier import ShapeClassifier
+from pointshape.primitives.features import (
+    SHAPE_CLASSES,
+    FeatureKind,
+    check_kind,
+    segment_features,
+)
 
 __all__ = [
     "BLOCK_SIZE",
+    "CYLINDER_BUCKETS",
+    "PLANE_BUCKETS",
+    "SPHERE_BUCKETS",
     "PAPER_PROTOCOL",
     "SHAPE_CLASSES",
     "RandomShapes",
     "ShapeBatch",
     "ShapeProtocol",
     "SyntheticShape",
+    "evaluate_classifier",
     "random_batch",
     "random_shape",
     "rms_radius",
     "sample_cylinder",
     "sample_rectangle",
     "sample_sphere",
+    "synthetic_features",
+    "train_classifier",
+    "training_protocol",
 ]
 
 
@@ -472,3 +489,191 @@ class RandomShapes(Sequence):
             protocol=replace(self.protocol, **changes),
             random_state=self.random_state,
         )
+
+
+def _as_protocol(protocol) -> ShapeProtocol:
+    """``protocol`` (a ShapeProtocol, its ``to_dict()``, or None for the paper's) as a
+    :class:`ShapeProtocol`."""
+    if protocol is None or (isinstance(protocol, dict) and not protocol):
+        return PAPER_PROTOCOL
+    if isinstance(protocol, dict):
+        try:
+            return ShapeProtocol(**{k: tuple(v) for k, v in protocol.items()})
+        except TypeError as exc:
+            raise InputError(f"protocol: {exc}") from None
+    if not isinstance(protocol, ShapeProtocol):
+        raise InputError(
+            f"protocol must be a ShapeProtocol or a dict, got {type(protocol).__name__}"
+        )
+    return protocol
+
+
+def training_protocol(clf: ShapeClassifier) -> ShapeProtocol:
+    """The protocol a classifier's training shapes were drawn with (the paper's if it
+    records none)."""
+    return _as_protocol(clf.protocol)
+
+
+def train_classifier(
+    features: FeatureKind = "paper",
+    *,
+    n_shapes: int = 20000,
+    protocol: ShapeProtocol | dict | None = None,
+    random_state: int = 0,
+    **params,
+) -> ShapeClassifier:
+    """The paper's training (IV-A): a :class:`ShapeClassifier` fitted on ``n_shapes`` random
+    synthetic noisy shapes drawn with ``protocol`` (:data:`PAPER_PROTOCOL` by default).
+
+    Parameters
+    ----------
+    features : {"paper", "extended"}
+    n_shapes : int
+        Random training shapes (the paper: 20,000), classes in turn.
+    protocol : ShapeProtocol or dict, optional
+    random_state : int
+        Seed of the training shapes (recorded with the model).
+    **params
+        Other :class:`ShapeClassifier` parameters (``bins``, ``bin_spacing``, ``smoothing``,
+        ``alpha``).
+
+    Returns
+    -------
+    ShapeClassifier
+        Fitted; its ``protocol``, ``n_shapes`` and ``random_state`` record the training set.
+    """
+    clf = ShapeClassifier(
+        features, n_shapes=n_shapes, protocol=protocol, random_state=random_state, **params
+    )
+    clf._check_params()
+    proto = _as_protocol(protocol)
+    clf.protocol = proto.to_dict()
+    shapes = RandomShapes(n_shapes, protocol=proto, random_state=random_state)
+    return clf.fit_features(*synthetic_features(shapes, features))
+
+
+def synthetic_features(
+    shapes: RandomShapes, features: FeatureKind = "paper"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Features and labels of a :class:`~pointshape.sim.training.RandomShapes` set, fast.
+
+    Computed block by block in the shapes' own frames (the features are rotation- and
+    translation-invariant and the noise isotropic, so this equals
+    ``eigen_features(shapes[i].points)`` to rounding).
+
+    Returns
+    -------
+    X : ndarray, shape (n_shapes, n_features)
+    y : ndarray of int, shape (n_shapes,)
+    """
+    check_kind(features)
+    rows = []
+    for batch in shapes.blocks():
+        f, _ = segment_features(batch.local_points, batch.segment_counts(), features)
+        out = np.empty_like(f)
+        out[batch.order] = f
+        rows.append(out)
+    return np.concatenate(rows), shapes.labels.copy()
+
+
+#: Cylinder ``h / (2 r)`` bucket edges for the per-aspect accuracy of :func:`evaluate_classifier`
+#: (1.22 = sqrt(6) / 2 is the cylinder with the covariance of a sphere).
+CYLINDER_BUCKETS = (0.0, 0.25, 0.5, 0.8, 1.0, 1.15, 1.3, 1.5, 2.0, 3.0, np.inf)
+#: Sphere point-count bucket edges (few points: a noisier covariance).
+SPHERE_BUCKETS = (0, 200, 400, 700, 1000, np.inf)
+#: Rectangle ``b / a`` bucket edges.
+PLANE_BUCKETS = (0.0, 0.4, 0.6, 0.8, 0.9, 1.0)
+
+
+def _buckets(mask, aspect, truth, pred, edges) -> list[dict]:
+    """Accuracy and predictions per aspect range [low, high) (the last range includes high)."""
+    rows = []
+    last = len(edges) - 2
+    for k, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        upper = aspect <= hi if k == last else aspect < hi
+        m = mask & (aspect >= lo) & upper
+        n = int(m.sum())
+        if n == 0:
+            continue
+        rows.append(
+            {
+                "low": float(lo),
+                "high": None if np.isinf(hi) else float(hi),
+                "n": n,
+                "accuracy": float((pred[m] == truth[m]).mean()),
+                "predicted": {SHAPE_CLASSES[c]: int((pred[m] == c).sum()) for c in range(3)},
+            }
+        )
+    return rows
+
+
+def evaluate_classifier(
+    clf: ShapeClassifier,
+    trials: int = 3000,
+    *,
+    random_state: int = 1,
+    protocol: ShapeProtocol | None = None,
+) -> dict:
+    """Score a classifier on fresh random shapes: the paper's protocol (1000 per class).
+
+    The shapes are rotated and translated (world frame), so the test also checks the
+    features' invariance.
+
+    Parameters
+    ----------
+    clf : ShapeClassifier
+        A fitted classifier.
+    trials : int
+        Random shapes, classes in turn (3000: 1000 per class).
+    random_state : int
+        Seed of the test shapes; must differ from the training seed.
+    protocol : ShapeProtocol, optional
+        Defaults to the classifier's training protocol.
+
+    Returns
+    -------
+    report : dict
+        ``accuracy``; ``confusion`` (3 x 3 list, rows = truth, columns = prediction, in
+        ``classes`` order); ``per_class`` accuracy; ``cylinder_buckets``, ``plane_buckets``
+        and ``sphere_buckets`` (accuracy and predictions per ``h / (2 r)``, ``b / a`` or
+        point-count range [low, high)); ``features``,
+        ``trials``, ``random_state``, ``train_random_state``, ``protocol``.
+    """
+    clf._check_fitted()
+    if random_state == clf.random_state:
+        raise InputError(
+            f"evaluation seed {random_state} equals the training seed: choose another one"
+        )
+    proto = protocol or training_protocol(clf)
+    shapes = RandomShapes(trials, protocol=proto, random_state=random_state)
+    rows, aspect, counts = [], [], []
+    for batch in shapes.blocks():
+        world = np.concatenate([batch.world_points(j) for j in range(len(batch))])
+        f, _ = segment_features(world, batch.counts, clf.features)
+        rows.append(f)
+        aspect.append(batch.aspect)
+        counts.append(batch.counts)
+    X, aspect, truth = np.concatenate(rows), np.concatenate(aspect), shapes.labels
+    counts = np.concatenate(counts).astype(float)
+    pred = clf.predict_proba_features(X).argmax(axis=1)
+    confusion = np.zeros((3, 3), dtype=int)
+    np.add.at(confusion, (truth, pred), 1)
+    return {
+        "features": clf.features,
+        "trials": int(trials),
+        "accuracy": float((pred == truth).mean()),
+        "classes": list(SHAPE_CLASSES),
+        "confusion": confusion.tolist(),
+        "per_class": {
+            SHAPE_CLASSES[c]: float(confusion[c, c] / confusion[c].sum())
+            for c in range(3)
+            if confusion[c].sum()
+        },
+        "cylinder_buckets": _buckets(truth == 1, aspect, truth, pred, CYLINDER_BUCKETS),
+        "plane_buckets": _buckets(truth == 2, aspect, truth, pred, PLANE_BUCKETS),
+        "sphere_buckets": _buckets(truth == 0, counts, truth, pred, SPHERE_BUCKETS),
+        "random_state": int(random_state),
+        "train_random_state": int(clf.random_state),
+        "n_shapes_train": int(clf.n_shapes_),
+        "protocol": proto.to_dict(),
+    }

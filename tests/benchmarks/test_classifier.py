@@ -18,20 +18,15 @@ import time
 import numpy as np
 import pytest
 
-from pointshape.primitives import ShapeClassifier, match_all, synthetic_features
-from pointshape.sim.training import RandomShapes, sample_cylinder
+from pointshape.primitives import ShapeClassifier, match_all
+from pointshape.sim.training import (
+    RandomShapes,
+    sample_cylinder,
+    synthetic_features,
+    train_classifier,
+)
 
 TRAIN_BUDGET_S = 10.0
-
-
-def _best_of(fn, repeats: int = 20) -> float:
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / repeats)
-    return best
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +36,7 @@ def cloud():
 
 
 @pytest.mark.parametrize("kind", ["paper", "extended"])
-def test_classify_1800_points(benchmark, cloud, kind):
+def test_classify_1800_points(timer, benchmark, cloud, kind):
     import open3d as o3d
 
     clf = ShapeClassifier.load_default(kind)
@@ -50,14 +45,14 @@ def test_classify_1800_points(benchmark, cloud, kind):
     ours = benchmark.stats.stats.min
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
     o3d.utility.random.seed(0)
-    peer = _best_of(lambda: pcd.segment_plane(0.003, 3, 1000), repeats=5)
+    peer = timer(lambda: pcd.segment_plane(0.003, 3, 1000), repeats=5)
     print(
         f"\nclassify 1800 points ({kind}): {ours * 1e3:.3f} ms; Open3D segment_plane "
         f"(1000 iterations): {peer * 1e3:.3f} ms; ratio peer / ours = {peer / ours:.1f}"
     )
 
 
-def test_histogram_vs_sklearn_on_the_same_features(benchmark):
+def test_histogram_vs_sklearn_on_the_same_features(timer, benchmark):
     from sklearn.naive_bayes import GaussianNB
     from sklearn.neighbors import KNeighborsClassifier
 
@@ -69,11 +64,11 @@ def test_histogram_vs_sklearn_on_the_same_features(benchmark):
             "GaussianNB": GaussianNB().fit(X, y),
             "KNeighbors(15)": KNeighborsClassifier(15).fit(X, y),
         }
-        t_ours = _best_of(lambda: ours.predict_proba_features(Xt), repeats=3)  # noqa: B023
+        t_ours = timer(lambda: ours.predict_proba_features(Xt), repeats=3)  # noqa: B023
         acc = (ours.predict_proba_features(Xt).argmax(1) == yt).mean()
         line = f"\n{kind}: histogram {100 * acc:.2f} % in {t_ours * 1e3:.2f} ms"
         for name, est in peers.items():
-            t = _best_of(lambda: est.predict_proba(Xt), repeats=1)  # noqa: B023
+            t = timer(lambda: est.predict_proba(Xt), repeats=1)  # noqa: B023
             a = (est.predict(Xt) == yt).mean()
             line += f"; {name} {100 * a:.2f} % in {t * 1e3:.2f} ms (time ratio {t / t_ours:.1f})"
         print(line)
@@ -81,10 +76,10 @@ def test_histogram_vs_sklearn_on_the_same_features(benchmark):
 
 
 def test_training_under_budget(benchmark):
-    clf = benchmark.pedantic(lambda: ShapeClassifier("extended").fit(), rounds=1, iterations=1)
+    clf = benchmark.pedantic(lambda: train_classifier("extended"), rounds=1, iterations=1)
     seconds = benchmark.stats.stats.max
     t0 = time.perf_counter()
-    ShapeClassifier("paper").fit()
+    train_classifier("paper")
     paper = time.perf_counter() - t0
     print(
         f"\ntraining on 20000 shapes: extended {seconds:.2f} s, paper {paper:.2f} s "
@@ -94,11 +89,11 @@ def test_training_under_budget(benchmark):
     assert seconds < TRAIN_BUDGET_S and paper < TRAIN_BUDGET_S
 
 
-def test_match_all(benchmark, cloud):
+def test_match_all(timer, benchmark, cloud):
     cov = np.cov(cloud.T)
     benchmark(match_all, cov)
     ours = benchmark.stats.stats.min
-    peer = _best_of(lambda: np.linalg.eigh(cov), repeats=200)
+    peer = timer(lambda: np.linalg.eigh(cov), repeats=200)
     print(
         f"\nmatch_all (3 LM fits): {ours * 1e3:.3f} ms; one numpy eigh {peer * 1e6:.1f} us; "
         f"ratio {ours / peer:.0f}"

@@ -8,8 +8,6 @@ Peers: SciPy's ``Rotation.align_vectors`` (Kabsch on centred points) and Open3D'
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -25,16 +23,6 @@ def _data(n: int, seed: int = 0):
     src = rng.uniform(-0.3, 0.3, size=(n, 3))
     dst = src @ T[:3, :3].T + T[:3, 3] + rng.normal(scale=0.0008, size=(n, 3))
     return src, dst
-
-
-def _best_of(fn, repeats: int = 200) -> float:
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / repeats)
-    return best
 
 
 def _scipy(src, dst):
@@ -58,14 +46,14 @@ def _open3d_setup(src, dst):
 
 
 @pytest.mark.parametrize("n", [25, 10_000])
-def test_arun_vs_peers(benchmark, n):
+def test_arun_vs_peers(timer, benchmark, n):
     src, dst = _data(n)
     ours = benchmark(estimate_rigid_transform, src, dst)
     np.testing.assert_allclose(ours, _scipy(src, dst), atol=1e-9)
-    t_ours = _best_of(lambda: estimate_rigid_transform(src, dst))
-    t_scipy = _best_of(lambda: _scipy(src, dst))
+    t_ours = timer(lambda: estimate_rigid_transform(src, dst), repeats=200)
+    t_scipy = timer(lambda: _scipy(src, dst), repeats=200)
     o3d_fn = _open3d_setup(src, dst)  # clouds built outside the timing (favours Open3D)
-    t_o3d = _best_of(o3d_fn)
+    t_o3d = timer(o3d_fn, repeats=200)
     print(
         f"\nArun n={n}: ours {t_ours * 1e6:.1f} us, scipy align_vectors {t_scipy * 1e6:.1f} us "
         f"(ratio ours/scipy {t_ours / t_scipy:.2f}), Open3D point-to-point {t_o3d * 1e6:.1f} us "
@@ -73,13 +61,13 @@ def test_arun_vs_peers(benchmark, n):
     )
 
 
-def test_ransac_25_pairs(benchmark):
+def test_ransac_25_pairs(timer, benchmark):
     src, dst = _data(25)
     dst[:5] += 0.05
     A2B, mask = benchmark(ransac_rigid_transform, src, dst, 0.004)
     assert mask.sum() == 20
-    t_ransac = _best_of(lambda: ransac_rigid_transform(src, dst, 0.004), repeats=20)
-    t_plain = _best_of(lambda: estimate_rigid_transform(src, dst))
+    t_ransac = timer(lambda: ransac_rigid_transform(src, dst, 0.004), repeats=20)
+    t_plain = timer(lambda: estimate_rigid_transform(src, dst), repeats=200)
     print(
         f"\nRANSAC 25 pairs, 20% outliers: {t_ransac * 1e3:.2f} ms "
         f"({t_ransac / t_plain:.0f}x one least-squares fit)"

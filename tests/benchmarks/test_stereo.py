@@ -7,8 +7,6 @@ timed in the same run and the ratio printed.
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from pointshape.calibration.rig import load_rig
@@ -33,16 +31,7 @@ def pcl_pair():
     return left, right, rig
 
 
-def _best_of(fn, repeats: int = 7) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
-def test_disparity_and_reprojection_640x480(benchmark, pcl_pair):
+def test_disparity_and_reprojection_640x480(timer, benchmark, pcl_pair):
     left, right, rig = pcl_pair
     assert left.shape[:2] == (480, 640)
 
@@ -54,7 +43,7 @@ def test_disparity_and_reprojection_640x480(benchmark, pcl_pair):
 
     benchmark.pedantic(ours, rounds=10, iterations=1, warmup_rounds=1)
     t_ours = benchmark.stats.stats.mean
-    t_peer = _best_of(peer)
+    t_peer = timer(peer, rounds=7)
     t_ours_best = benchmark.stats.stats.min
     print(
         f"\n640x480 disparity + reprojection: pointshape sgbm mean {t_ours:.4f} s "
@@ -65,12 +54,12 @@ def test_disparity_and_reprojection_640x480(benchmark, pcl_pair):
     assert t_ours_best < TARGET_S
 
 
-def test_disparity_only_bm_640x480(benchmark, pcl_pair):
+def test_disparity_only_bm_640x480(timer, benchmark, pcl_pair):
     left, right, _ = pcl_pair
     benchmark.pedantic(
         lambda: compute_disparity(left, right, "bm", 64), rounds=10, iterations=1, warmup_rounds=1
     )
-    t_peer = _best_of(lambda: stereobm_reference(left, right, 64))
+    t_peer = timer(lambda: stereobm_reference(left, right, 64), rounds=7)
     print(
         f"\n640x480 disparity: pointshape bm best {benchmark.stats.stats.min:.4f} s, "
         f"OpenCV StereoBM(21) best {t_peer:.4f} s, ratio "

@@ -9,12 +9,14 @@ import pytest
 
 from pointshape.cli import main
 from pointshape.errors import DataFormatError, InputError
-from pointshape.primitives import ShapeClassifier, default_model_path, evaluate_classifier
+from pointshape.primitives import ShapeClassifier, default_model_path
 from pointshape.sim.training import (
     SHAPE_CLASSES,
+    evaluate_classifier,
     sample_cylinder,
     sample_rectangle,
     sample_sphere,
+    train_classifier,
 )
 
 #: Targets and tolerances, in one place.
@@ -78,9 +80,7 @@ def test_shipped_model_layout(kind):
 @pytest.mark.parametrize("kind", ["paper", "extended"])
 def test_shipped_model_is_reproducible_from_its_seed(kind):
     shipped = ShapeClassifier.load_default(kind)
-    again = ShapeClassifier(
-        kind, n_shapes=shipped.n_shapes_, random_state=shipped.random_state
-    ).fit()
+    again = train_classifier(kind, n_shapes=shipped.n_shapes_, random_state=shipped.random_state)
     for a, b in zip(again.counts_, shipped.counts_, strict=True):
         np.testing.assert_array_equal(a, b)
     for a, b in zip(again.likelihoods_, shipped.likelihoods_, strict=True):
@@ -214,9 +214,9 @@ def test_bad_training_data():
     with pytest.raises(InputError, match="needs the class"):
         clf.fit([np.zeros((20, 3))])
     with pytest.raises(InputError, match="protocol must be"):
-        ShapeClassifier(protocol=5).fit()
+        train_classifier(protocol=5)
     with pytest.raises(InputError, match="protocol"):
-        ShapeClassifier(protocol={"colour": [0, 1]}).fit()
+        train_classifier(protocol={"colour": [0, 1]})
     with pytest.raises(InputError, match="not fitted"):
         ShapeClassifier().predict_proba(np.random.default_rng(0).normal(size=(20, 3)))
 
