@@ -14,16 +14,21 @@ The public surface is this package; the modules behind it are cut by concept:
 from pointshape.calibration.marker import (
     MarkerCandidate,
     MarkerObservation,
-    RigCameras,
     detect_marker,
     find_marker_candidates,
     locate_marker,
     project_points,
-    read_rig_json,
-    rig_cameras,
     triangulate_points,
 )
-from pointshape.calibration.rig import Rectification, RigConfig, StereoRig, load_rig
+from pointshape.calibration.rig import (
+    Rectification,
+    RigConfig,
+    StereoRig,
+    as_rig,
+    load_rig,
+    read_rig_json,
+    write_rig_json,
+)
 from pointshape.calibration.rigid import (
     check_spread,
     estimate_rigid_transform,
@@ -74,7 +79,10 @@ __all__ = [
     "board_points",
     "calibrate_stereo",
     "find_chessboard",
+    "as_rig",
     "load_rig",
+    "read_rig_json",
+    "write_rig_json",
     # rigid transforms
     "check_spread",
     "estimate_rigid_transform",
@@ -84,13 +92,10 @@ __all__ = [
     # marker
     "MarkerCandidate",
     "MarkerObservation",
-    "RigCameras",
     "detect_marker",
     "find_marker_candidates",
     "locate_marker",
     "project_points",
-    "read_rig_json",
-    "rig_cameras",
     "triangulate_points",
     # tracker-camera calibration
     "ErrorCurve",

@@ -14,15 +14,13 @@ intrinsics and distortion, then ``cv2.triangulatePoints`` with the normalised
 projection matrices ``[I | 0]`` and ``[R | T]`` — the point comes out in the
 ``camera_left`` frame, in metres.
 
-A *rig* here is anything with the stereo rig's fields ``K_left``, ``dist_left``,
-``K_right``, ``dist_right``, ``R``, ``T`` (OpenCV: ``x_right = R x_left + T``,
-metres), as attributes (``pointshape.calibration.rig.StereoRig``) or as mapping
-keys (the rig JSON loaded with :func:`read_rig_json`).
+A *rig* here is a :class:`pointshape.rig.StereoRig` (OpenCV: ``x_right = R x_left + T``,
+metres), or a mapping of its fields that :func:`pointshape.rig.as_rig` turns into one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -30,122 +28,12 @@ from typing import Any, Literal
 import numpy as np
 
 from pointshape.errors import InputError
-
-#: Keys of the rig JSON this module needs (and their shapes).
-_RIG_KEYS = {"K_left": (3, 3), "K_right": (3, 3), "R": (3, 3), "T": (3,)}
+from pointshape.rig import Rectification, StereoRig, as_rig
 
 
-# --- rig ------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RigCameras:
-    """The stereo rig's camera model, as float64 arrays.
-
-    Attributes
-    ----------
-    K_left, K_right : ndarray, shape (3, 3)
-        Intrinsic matrices (pixels).
-    dist_left, dist_right : ndarray, shape (k,)
-        OpenCV distortion coefficients (k in 4, 5, 8, 12, 14; zeros when absent).
-    R : ndarray, shape (3, 3)
-        Rotation from camera_left to camera_right coordinates.
-    T : ndarray, shape (3,)
-        Translation (metres): ``x_right = R @ x_left + T``.
-    image_size : tuple of int or None
-        (width, height) in pixels.
-    """
-
-    K_left: np.ndarray
-    dist_left: np.ndarray
-    K_right: np.ndarray
-    dist_right: np.ndarray
-    R: np.ndarray
-    T: np.ndarray
-    image_size: tuple[int, int] | None = None
-
-    def camera(self, which: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(K, dist, R, t)`` of camera ``"left"`` or ``"right"``; R, t map camera_left to it."""
-        if which == "left":
-            return self.K_left, self.dist_left, np.eye(3), np.zeros(3)
-        if which == "right":
-            return self.K_right, self.dist_right, self.R, self.T
-        raise InputError(f"Expected camera 'left' or 'right', got {which!r}")
-
-
-def _field(rig: Any, key: str) -> Any:
-    if isinstance(rig, Mapping):
-        return rig.get(key)
-    return getattr(rig, key, None)
-
-
-def rig_cameras(rig: Any, source: str = "rig") -> RigCameras:
-    """Coerce a stereo rig (object with the fields, or the JSON mapping) to :class:`RigCameras`.
-
-    Raises
-    ------
-    InputError
-        A field is missing, has the wrong shape, or holds NaN/inf.
-    """
-    if isinstance(rig, RigCameras):
-        return rig
-    arrays: dict[str, np.ndarray] = {}
-    for key, shape in _RIG_KEYS.items():
-        value = _field(rig, key)
-        if value is None:
-            raise InputError(f"{source}: missing {key!r} (expected shape {shape})")
-        try:
-            arr = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise InputError(f"{source}: {key!r} is not numeric (expected shape {shape})") from None
-        if key == "T":
-            arr = arr.reshape(-1)
-        if arr.shape != shape:
-            raise InputError(f"{source}: {key!r} has shape {arr.shape}, expected {shape}")
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{source}: {key!r} contains NaN or inf")
-        arrays[key] = arr
-    for key in ("dist_left", "dist_right"):
-        value = _field(rig, key)
-        arr = np.zeros(5) if value is None else np.asarray(value, dtype=np.float64).reshape(-1)
-        if arr.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(arr)):
-            raise InputError(
-                f"{source}: {key!r} must hold 4, 5, 8, 12 or 14 finite numbers, got {arr.size}"
-            )
-        arrays[key] = arr
-    size = _field(rig, "image_size")
-    image_size = None
-    if size is not None:
-        size = tuple(int(v) for v in np.asarray(size).reshape(-1))
-        if len(size) != 2 or min(size) <= 0:
-            raise InputError(f"{source}: 'image_size' must be [width, height], got {list(size)}")
-        image_size = (size[0], size[1])
-    return RigCameras(image_size=image_size, **arrays)
-
-
-def read_rig_json(path: str | Path) -> dict[str, Any]:
-    """Read a stereo rig JSON as a dict of arrays (checked by ``StereoRig.from_json``).
-
-    Prefer :func:`pointshape.calibration.rig.load_rig`, which returns the rig
-    object (and also reads the YAML device config); this is the same check with
-    plain-dict output, plus ``source`` (the path).
-
-    Raises
-    ------
-    DataFormatError
-        Missing or unreadable file, invalid JSON, missing or malformed keys.
-    """
-    from pointshape.calibration.rig import StereoRig
-
-    rig = StereoRig.from_json(path)
-    out: dict[str, Any] = {}
-    for key, value in rig.to_dict().items():
-        out[key] = np.asarray(value, dtype=np.float64) if isinstance(value, list) else value
-    out["source"] = str(path)
-    return out
-
-
-def project_points(points: np.typing.ArrayLike, rig: Any, camera: str = "left") -> np.ndarray:
+def project_points(
+    points: np.typing.ArrayLike, rig: StereoRig | Mapping[str, Any], camera: str = "left"
+) -> np.ndarray:
     """Project points given in the camera_left frame into the left or right image.
 
     Parameters
@@ -163,7 +51,7 @@ def project_points(points: np.typing.ArrayLike, rig: Any, camera: str = "left") 
     """
     import cv2
 
-    cams = rig_cameras(rig)
+    cams = as_rig(rig)
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise InputError(f"Expected points of shape (n_points, 3), got shape {pts.shape}")
@@ -439,7 +327,9 @@ def detect_marker(
 # --- triangulation --------------------------------------------------------------------
 
 
-def _rect_matrices(rectification: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _rect_matrices(
+    rectification: Rectification | Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if all(hasattr(rectification, k) for k in ("R1", "R2", "P1", "P2")):
         rectification = (rectification.R1, rectification.R2, rectification.P1, rectification.P2)
     try:
@@ -467,8 +357,8 @@ def _check_uv(uv: np.typing.ArrayLike, name: str) -> np.ndarray:
 def triangulate_points(
     uv_left: np.typing.ArrayLike,
     uv_right: np.typing.ArrayLike,
-    rig: Any,
-    rectification: Any = None,
+    rig: StereoRig | Mapping[str, Any],
+    rectification: Rectification | Sequence[np.ndarray] | None = None,
 ) -> np.ndarray:
     """Triangulate matching pixels of the left and right images into the camera_left frame.
 
@@ -496,7 +386,7 @@ def triangulate_points(
     """
     import cv2
 
-    cams = rig_cameras(rig)
+    cams = as_rig(rig)
     uvl = _check_uv(uv_left, "uv_left")
     uvr = _check_uv(uv_right, "uv_right")
     if uvl.shape != uvr.shape:
@@ -553,8 +443,8 @@ class MarkerObservation:
 def locate_marker(
     left: str | Path | np.typing.ArrayLike,
     right: str | Path | np.typing.ArrayLike,
-    rig: Any,
-    rectification: Any = None,
+    rig: StereoRig | Mapping[str, Any],
+    rectification: Rectification | Sequence[np.ndarray] | None = None,
     **detect_kwargs: Any,
 ) -> MarkerObservation:
     """Detect the marker in a left/right pair and triangulate its centre (camera_left frame).
@@ -586,7 +476,7 @@ def locate_marker(
             f"left and right images differ in size: {gl.shape[1]}x{gl.shape[0]} vs "
             f"{gr.shape[1]}x{gr.shape[0]} ({names['left']}, {names['right']})"
         )
-    cams = rig_cameras(rig)
+    cams = as_rig(rig)
     if cams.image_size is not None and (gl.shape[1], gl.shape[0]) != cams.image_size:
         raise InputError(
             f"{names['left']} is {gl.shape[1]}x{gl.shape[0]} but the rig's image_size is "

@@ -44,7 +44,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from pointshape.calibration.marker import locate_marker, project_points, rig_cameras
+from pointshape.calibration.marker import locate_marker, project_points
 from pointshape.calibration.rigid import (
     check_spread,
     estimate_rigid_transform,
@@ -53,6 +53,8 @@ from pointshape.calibration.rigid import (
 )
 from pointshape.errors import DataFormatError, InputError
 from pointshape.io.outdir import atomic_write_bytes, atomic_write_text
+from pointshape.io.rig import write_rig_json
+from pointshape.rig import StereoRig, as_rig
 
 TRACKER_COLUMNS = ("tracker_x", "tracker_y", "tracker_z")
 CAMERA_COLUMNS = ("camera_x", "camera_y", "camera_z")
@@ -256,7 +258,7 @@ class MarkerSession:
     """
 
     folder: Path
-    rig: Any
+    rig: StereoRig
     tracker: np.ndarray
     left: list[Path]
     right: list[Path]
@@ -429,7 +431,7 @@ def observe_session(
     """
     if on_missing not in ("skip", "raise"):
         raise InputError(f"Expected on_missing 'skip' or 'raise', got {on_missing!r}")
-    cams = rig_cameras(session.rig)
+    cams = as_rig(session.rig)
     keep, cam_pts, uvl, uvr, tri, skipped = [], [], [], [], [], []
     for i, (lp, rp) in enumerate(zip(session.left, session.right, strict=True)):
         try:
@@ -561,7 +563,7 @@ def reprojection_errors(
     tracker_points: np.typing.ArrayLike,
     uv_left: np.typing.ArrayLike,
     uv_right: np.typing.ArrayLike,
-    rig: Any,
+    rig: StereoRig,
 ) -> np.ndarray:
     """Pixel distance between projected tracker points and the detected marker centres.
 
@@ -618,7 +620,7 @@ def transform_error(A2B: np.typing.ArrayLike, reference: np.typing.ArrayLike) ->
 def calibration_summary(
     calibration: TrackerCameraCalibration,
     pairs: Pairs,
-    rig: Any | None = None,
+    rig: StereoRig | None = None,
     reference: np.typing.ArrayLike | None = None,
 ) -> dict[str, Any]:
     """The calibration as JSON, with reprojection errors (given a rig) and truth errors.
@@ -657,7 +659,7 @@ def calibration_summary(
     return out
 
 
-def pixels_of(pairs: Pairs, rig: Any) -> tuple[np.ndarray, np.ndarray, str]:
+def pixels_of(pairs: Pairs, rig: StereoRig) -> tuple[np.ndarray, np.ndarray, str]:
     """Detected pixels of the pairs, or the projections of their camera points if none.
 
     Returns
@@ -757,7 +759,7 @@ def reprojection_error_vs_n(
     camera_points: np.typing.ArrayLike,
     uv_left: np.typing.ArrayLike,
     uv_right: np.typing.ArrayLike,
-    rig: Any,
+    rig: StereoRig,
     *,
     n_values: Sequence[int] | None = None,
     n_repeats: int = 20,
@@ -809,7 +811,7 @@ def reprojection_error_vs_n(
     bad = [v for v in values if not 3 <= v <= n_pairs]
     if bad or not values:
         raise InputError(f"Expected N values in 3..{n_pairs} (the number of pairs), got {bad}")
-    cams = rig_cameras(rig)
+    cams = as_rig(rig)
     reprojection_errors(np.eye(4), camera, uv_left, uv_right, cams)  # validates the shapes
     rng = np.random.default_rng(random_state)
     ref = None if reference is None else np.asarray(reference, dtype=np.float64)
@@ -913,7 +915,7 @@ def plot_error_vs_n(curve: ErrorCurve, path: str | Path, title: str | None = Non
 def overlay_points(
     image: np.typing.ArrayLike,
     groups: Sequence[tuple[np.typing.ArrayLike, tuple[int, int, int]]],
-    rig: Any,
+    rig: StereoRig,
     camera: str = "left",
     radius_px: int = 3,
 ) -> tuple[np.ndarray, list[int]]:
@@ -949,7 +951,7 @@ def overlay_points(
     elif img.ndim != 3 or img.shape[2] != 3:
         raise InputError(f"Expected an image of shape (h, w) or (h, w, 3), got {img.shape}")
     img = np.ascontiguousarray(img.copy())
-    cams = rig_cameras(rig)
+    cams = as_rig(rig)
     _, _, R, t = cams.camera(camera)
     h, w = img.shape[:2]
     counts = []
@@ -978,7 +980,7 @@ def fingertip_overlay(
     thumb_tracker: np.typing.ArrayLike,
     index_tracker: np.typing.ArrayLike,
     tracker2camera: np.typing.ArrayLike,
-    rig: Any,
+    rig: StereoRig,
     camera: str = "left",
     radius_px: int = 2,
 ) -> tuple[np.ndarray, list[int]]:
@@ -1045,7 +1047,6 @@ def synthetic_rig(
     -------
     rig : StereoRig
     """
-    from pointshape.calibration.rig import StereoRig
 
     w, h = image_size
     K = np.array([[focal_px, 0.0, (w - 1) / 2], [0.0, focal_px, (h - 1) / 2], [0.0, 0.0, 1.0]])
@@ -1108,7 +1109,7 @@ def draw_disc(
 
 def render_marker_pair(
     point: np.typing.ArrayLike,
-    rig: Any,
+    rig: StereoRig,
     radius_m: float = 0.006,
     noise: float = 0.01,
     rng: np.random.Generator | None = None,
@@ -1138,7 +1139,7 @@ def render_marker_pair(
     """
     import cv2
 
-    cams = rig_cameras(rig)
+    cams = as_rig(rig)
     if cams.image_size is None:
         raise InputError("render_marker_pair needs the rig's image_size")
     rng = np.random.default_rng(0) if rng is None else rng
@@ -1174,7 +1175,7 @@ def write_synthetic_session(
     folder: str | Path,
     tracker2camera: np.typing.ArrayLike,
     camera_points: np.typing.ArrayLike,
-    rig: Any = None,
+    rig: StereoRig | None = None,
     tracker_noise_m: float = 0.0008,
     image_noise: float = 0.01,
     radius_m: float = 0.006,
@@ -1215,7 +1216,7 @@ def write_synthetic_session(
     c2t = np.linalg.inv(T)
     tracker = cam @ c2t[:3, :3].T + c2t[:3, 3]
     tracker = tracker + rng.normal(0.0, tracker_noise_m / np.sqrt(3.0), tracker.shape)
-    replace(rig, tracker2camera=T).to_json(folder / "rig.json")
+    write_rig_json(replace(rig, tracker2camera=T), folder / "rig.json")
     lines = ["index,left,right,tracker_x,tracker_y,tracker_z,marker_x,marker_y,marker_z"]
     for i, p in enumerate(cam):
         left, right = render_marker_pair(p, rig, radius_m, image_noise, rng)

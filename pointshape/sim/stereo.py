@@ -30,7 +30,6 @@ import io
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -44,17 +43,19 @@ from pointshape.frames import (
     invert_transform,
     transform_points,
 )
+from pointshape.rig import StereoRig, matrix_about_y
 
 __all__ = [
     "SceneConfig",
-    "VirtualRig",
     "calibration_positions",
     "horopter_mask",
     "load_scene",
     "make_rig",
     "noise_texture",
     "plane_mesh",
+    "render_cameras",
     "revolved_mesh",
+    "rig_json",
     "simulate_stereo",
 ]
 
@@ -64,112 +65,44 @@ Vec3 = tuple[float, float, float]
 # --------------------------------------------------------------------------------- the rig
 
 
-def _about_y(angle_rad: float) -> np.ndarray:
-    """Rotation about y that turns z toward x for a positive angle, shape (3, 3)."""
-    c, s = math.cos(angle_rad), math.sin(angle_rad)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+def _camera2head(side: str, baseline_m: float, vergence_deg: float) -> np.ndarray:
+    """``camera_left2head`` or ``camera_right2head`` of a symmetric head, shape (4, 4).
 
-
-@dataclass(frozen=True)
-class VirtualRig:
-    """A calibrated stereo head: identical pinhole cameras, no distortion.
-
-    Attributes
-    ----------
-    image_size : (int, int)
-        ``(width, height)``, pixels.
-    K : ndarray, shape (3, 3)
-        Intrinsics of both cameras.
-    baseline_m : float
-        Distance between the camera centres.
-    vergence_deg : float
-        Angle between the optical axes (0: parallel).
-    head2world : ndarray, shape (4, 4)
-        The head frame (origin midway between the camera centres, x toward the right
-        camera, y down, z along the bisector of the optical axes) in the world frame.
+    The head frame: origin midway between the camera centres, x toward the right camera,
+    y down, z along the bisector of the optical axes; each camera toed in by half the
+    vergence about its own y axis.
     """
+    sign = 1.0 if side == "left" else -1.0
+    T = np.eye(4)
+    T[:3, :3] = matrix_about_y(sign * math.radians(vergence_deg) / 2.0)
+    T[0, 3] = -sign * baseline_m / 2.0
+    return T
 
-    image_size: tuple[int, int]
-    K: np.ndarray
-    baseline_m: float
-    vergence_deg: float
-    head2world: np.ndarray
 
-    def camera2head(self, side: str) -> np.ndarray:
-        """``camera_left2head`` or ``camera_right2head``, shape (4, 4)."""
-        if side not in ("left", "right"):
-            raise InputError(f"side must be 'left' or 'right', got {side!r}")
-        sign = 1.0 if side == "left" else -1.0
-        T = np.eye(4)
-        T[:3, :3] = _about_y(sign * math.radians(self.vergence_deg) / 2.0)
-        T[0, 3] = -sign * self.baseline_m / 2.0
-        return T
+def render_cameras(rig: StereoRig, near: float = 0.05, far: float = 20.0):
+    """Left and right :class:`pointshape.render.PinholeCamera` of a rig, for the renderer."""
+    from pointshape.render import PinholeCamera
 
-    @property
-    def camera_left2world(self) -> np.ndarray:
-        return self.head2world @ self.camera2head("left")
+    w, h = rig.image_size
+    return [
+        PinholeCamera(rig.camera(s)[0], rig.world2camera(s), w, h, near, far)
+        for s in ("left", "right")
+    ]
 
-    @property
-    def camera_right2world(self) -> np.ndarray:
-        return self.head2world @ self.camera2head("right")
 
-    @property
-    def left2right(self) -> np.ndarray:
-        """``camera_left2camera_right`` (OpenCV's R, T), shape (4, 4)."""
-        return invert_transform(self.camera2head("right")) @ self.camera2head("left")
-
-    @property
-    def fixation_distance_m(self) -> float:
-        """Distance of the fixation point from the baseline; inf for parallel cameras."""
-        if self.vergence_deg == 0.0:
-            return math.inf
-        return self.baseline_m / (2.0 * math.tan(math.radians(self.vergence_deg) / 2.0))
-
-    def world2camera(self, side: str) -> np.ndarray:
-        return invert_transform(self.head2world @ self.camera2head(side))
-
-    def project(self, points_world: np.typing.ArrayLike, side: str = "left") -> np.ndarray:
-        """Pixel coordinates (OpenCV convention) of world points, shape (n, 2)."""
-        cam = transform_points(self.world2camera(side), points_world)
-        uvw = cam @ self.K.T
-        return uvw[:, :2] / uvw[:, 2:3]
-
-    def cameras(self, near: float = 0.05, far: float = 20.0):
-        """Left and right :class:`pointshape.render.PinholeCamera` for the renderer."""
-        from pointshape.render import PinholeCamera
-
-        w, h = self.image_size
-        return [
-            PinholeCamera(self.K, self.world2camera(s), w, h, near, far) for s in ("left", "right")
-        ]
-
-    def to_dict(self, tracker2world: np.ndarray | None = None) -> dict[str, Any]:
-        """The rig JSON: ``image_size``, ``K_left``, ``dist_left``, ``K_right``, ``dist_right``,
-        ``R``, ``T``, ``baseline_m``, ``vergence_deg``, ``fixation_distance_m`` (null when
-        parallel), ``camera_left2world``, ``camera_right2world``, ``head2world`` and, given
-        ``tracker2world``, ``tracker2camera`` (tracker to left camera) and ``tracker2world``."""
-        A = self.left2right
-        fix = self.fixation_distance_m
-        out: dict[str, Any] = {
-            "image_size": [int(self.image_size[0]), int(self.image_size[1])],
-            "K_left": self.K.tolist(),
-            "dist_left": [0.0] * 5,
-            "K_right": self.K.tolist(),
-            "dist_right": [0.0] * 5,
-            "R": A[:3, :3].tolist(),
-            "T": A[:3, 3].tolist(),
-            "baseline_m": self.baseline_m,
-            "vergence_deg": self.vergence_deg,
-            "fixation_distance_m": None if math.isinf(fix) else fix,
-            "camera_left2world": self.camera_left2world.tolist(),
-            "camera_right2world": self.camera_right2world.tolist(),
-            "head2world": self.head2world.tolist(),
-        }
-        if tracker2world is not None:
-            t2w = check_transform(tracker2world)
-            out["tracker2camera"] = (invert_transform(self.camera_left2world) @ t2w).tolist()
-            out["tracker2world"] = t2w.tolist()
-        return out
+def rig_json(rig: StereoRig, tracker2world: np.ndarray | None = None) -> dict[str, Any]:
+    """The simulator's rig JSON: :meth:`StereoRig.to_dict` plus ``camera_right2world``,
+    ``head2world`` and, given ``tracker2world``, ``tracker2camera`` (tracker to left camera)
+    and ``tracker2world``."""
+    out = rig.to_dict()
+    out.pop("tracker2camera", None)
+    out["camera_right2world"] = rig.camera_right2world.tolist()
+    out["head2world"] = rig.head2world.tolist()
+    if tracker2world is not None:
+        t2w = check_transform(tracker2world)
+        out["tracker2camera"] = (invert_transform(rig.camera_left2world) @ t2w).tolist()
+        out["tracker2world"] = t2w.tolist()
+    return out
 
 
 def make_rig(
@@ -183,7 +116,7 @@ def make_rig(
     position: Sequence[float] = (0.40, -0.72, 0.33),
     look_at: Sequence[float] = (0.40, 0.0, 0.15),
     up: Sequence[float] = (0.0, 0.0, 1.0),
-) -> VirtualRig:
+) -> StereoRig:
     """Build a virtual stereo head.
 
     Parameters
@@ -206,7 +139,8 @@ def make_rig(
 
     Returns
     -------
-    rig : VirtualRig
+    rig : StereoRig
+        Identical pinhole cameras, no distortion; :attr:`StereoRig.head2world` is the head.
     """
     from pointshape.render import look_at as _look_at
 
@@ -228,10 +162,23 @@ def make_rig(
     if not 0.0 <= vergence_deg < 90.0:
         raise InputError(f"vergence_deg must be in [0, 90), got {vergence_deg}")
     K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=np.float64)
-    return VirtualRig((w, h), K, float(baseline_m), vergence_deg, invert_transform(world2head))
+    left2head = _camera2head("left", float(baseline_m), vergence_deg)
+    right2head = _camera2head("right", float(baseline_m), vergence_deg)
+    left2right = invert_transform(right2head) @ left2head
+    return StereoRig(
+        image_size=(w, h),
+        K_left=K,
+        dist_left=np.zeros(5),
+        K_right=K.copy(),
+        dist_right=np.zeros(5),
+        R=left2right[:3, :3],
+        T=left2right[:3, 3],
+        vergence_deg=vergence_deg,
+        camera_left2world=invert_transform(world2head) @ left2head,
+    )
 
 
-def horopter_mask(depth: np.ndarray, rig: VirtualRig) -> np.ndarray:
+def horopter_mask(depth: np.ndarray, rig: StereoRig) -> np.ndarray:
     """Pixels of the left image whose 3-D point lies in front of the horopter.
 
     A point ``P`` is inside the Vieth-Mueller circle (between the cameras and the
@@ -242,7 +189,7 @@ def horopter_mask(depth: np.ndarray, rig: VirtualRig) -> np.ndarray:
     ----------
     depth : ndarray, shape (h, w)
         Left-camera depth, metres (inf where nothing was hit).
-    rig : VirtualRig
+    rig : StereoRig
 
     Returns
     -------
@@ -250,7 +197,7 @@ def horopter_mask(depth: np.ndarray, rig: VirtualRig) -> np.ndarray:
     """
     h, w = depth.shape
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    K = rig.K
+    K = rig.K_left
     z = depth.astype(np.float64)
     finite = np.isfinite(z)
     z = np.where(finite, z, 1.0)
@@ -580,7 +527,7 @@ def load_scene(path: str | Path) -> tuple[SceneConfig, Path]:
 
 def _rig_for(
     cfg: SceneConfig, vergence: float | str, fixation_distance_m: float | None = None
-) -> VirtualRig:
+) -> StereoRig:
     r = cfg.rig
     if fixation_distance_m is not None:
         vergence = math.degrees(2.0 * math.atan(r.baseline_m / 2.0 / fixation_distance_m))
@@ -664,7 +611,7 @@ def object_meshes(obj, feature_m: float, rng: np.random.Generator) -> list[dict[
 
 
 def calibration_positions(
-    rig: VirtualRig, cfg: CalibrationConfig, rng: np.random.Generator, table_z: float = 0.0
+    rig: StereoRig, cfg: CalibrationConfig, rng: np.random.Generator, table_z: float = 0.0
 ) -> np.ndarray:
     """Marker centres for the calibration session, world frame, shape (n, 3).
 
@@ -674,7 +621,7 @@ def calibration_positions(
     w, h = rig.image_size
     n = cfg.n_positions
     m = cfg.margin_px
-    K = rig.K
+    K = rig.K_left
     cam2world = rig.camera_left2world
     out: list[np.ndarray] = []
     cols = int(math.ceil(math.sqrt(n * w / h)))
@@ -715,7 +662,7 @@ def calibration_positions(
 
 
 def _sensor_pose(
-    marker: np.ndarray, rig: VirtualRig, cfg: CalibrationConfig, rng: np.random.Generator
+    marker: np.ndarray, rig: StereoRig, cfg: CalibrationConfig, rng: np.random.Generator
 ) -> np.ndarray:
     """``sensor2world`` with the tape (sensor +z) facing the head, tilted at random."""
     from scipy.spatial.transform import Rotation
@@ -875,13 +822,17 @@ def simulate_stereo(
     for pair in cfg.pairs:
         rig = _rig_for(cfg, pair.vergence_deg, pair.fixation_distance_m)
         (left, depth), (right, _) = render_pinhole_views(
-            rig.cameras(), meshes=scene_meshes, background=cfg.background, depth=True, worker=worker
+            render_cameras(rig),
+            meshes=scene_meshes,
+            background=cfg.background,
+            depth=True,
+            worker=worker,
         )
         left, right = _noisy(left, pair.noise_std, rng), _noisy(right, pair.noise_std, rng)
         d = pair.name
         files[f"{d}/left.png"] = _png_bytes(left, cfg.png_compression)
         files[f"{d}/right.png"] = _png_bytes(right, cfg.png_compression)
-        files[f"{d}/rig.json"] = _json(rig.to_dict(tracker2world)).encode()
+        files[f"{d}/rig.json"] = _json(rig_json(rig, tracker2world)).encode()
         info: dict[str, Any] = {
             "vergence_deg": rig.vergence_deg,
             "fixation_distance_m": rig.to_dict()["fixation_distance_m"],
@@ -891,7 +842,9 @@ def simulate_stereo(
             files[f"{d}/depth.npy"] = _npy_bytes(depth.astype(np.float32))
         if pair.disparity:
             with np.errstate(divide="ignore"):
-                disp = np.where(np.isfinite(depth), rig.K[0, 0] * rig.baseline_m / depth, np.nan)
+                disp = np.where(
+                    np.isfinite(depth), rig.K_left[0, 0] * rig.baseline_m / depth, np.nan
+                )
             files[f"{d}/disparity.npy"] = _npy_bytes(disp.astype(np.float32))
             fin = np.isfinite(disp)
             info["disparity_range_px"] = [float(disp[fin].min()), float(disp[fin].max())]
@@ -919,7 +872,7 @@ def simulate_stereo(
         for k, marker in enumerate(markers):
             s2w = _sensor_pose(marker, rig, cal, rng)
             (left, _), (right, _) = render_pinhole_views(
-                rig.cameras(),
+                render_cameras(rig),
                 meshes=flat + _sensor_meshes(s2w, cal),
                 background=cfg.background,
                 depth=False,
@@ -974,7 +927,7 @@ def simulate_stereo(
         files[f"{cal.name}/pairs_truth.csv"] = _csv(
             ["tracker_x", "tracker_y", "tracker_z", "camera_x", "camera_y", "camera_z"], pairs_rows
         ).encode()
-        rd = rig.to_dict(tracker2world)
+        rd = rig_json(rig, tracker2world)
         files[f"{cal.name}/rig.json"] = _json(rd).encode()
         summary["calibration"] = {
             "folder": cal.name,
@@ -996,7 +949,7 @@ def simulate_stereo(
         "table": cfg.table.model_dump(mode="json"),
         "wall": None if cfg.wall is None else cfg.wall.model_dump(mode="json"),
         "tracker2world": tracker2world.tolist(),
-        "rig": _rig_for(cfg, 0.0).to_dict(tracker2world),
+        "rig": rig_json(_rig_for(cfg, 0.0), tracker2world),
         "pairs": summary["pairs"],
         "calibration": summary["calibration"],
         "units": "metres, pixels (OpenCV: top-left pixel centre at (0, 0)), degrees",

@@ -115,7 +115,7 @@ def test_stereo_view_vs_raycasting(benchmark, renderer):
         S._surface_mesh(cfg.wall, True, rng, True),
     ]
     rig = S._rig_for(cfg, 0.0)
-    cam = rig.cameras()[0]
+    cam = S.render_cameras(rig)[0]
     render.render_pinhole_views([cam], meshes=meshes)
 
     out = benchmark.pedantic(

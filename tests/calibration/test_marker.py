@@ -13,8 +13,6 @@ from pointshape.calibration.marker import (
     locate_marker,
     project_points,
     read_gray,
-    read_rig_json,
-    rig_cameras,
     triangulate_points,
 )
 from pointshape.calibration.rig import StereoRig
@@ -25,6 +23,8 @@ from pointshape.calibration.tracker_camera import (
     synthetic_rig,
 )
 from pointshape.errors import DataFormatError, InputError
+from pointshape.io.rig import read_rig_json, write_rig_json
+from pointshape.rig import as_rig
 
 # Tolerances in one place.
 CENTROID_PX = 0.05  # sub-pixel centre of a drawn disc in noise (measured: ~0.007 mean)
@@ -197,9 +197,9 @@ def test_image_size_differs_from_rig():
 
 def test_rig_errors(tmp_path):
     with pytest.raises(InputError, match="missing 'K_left'"):
-        rig_cameras({"K_right": np.eye(3), "R": np.eye(3), "T": [1, 0, 0]})
+        as_rig({"K_right": np.eye(3), "R": np.eye(3), "T": [1, 0, 0]})
     with pytest.raises(InputError, match=r"'R' has shape"):
-        rig_cameras({"K_left": np.eye(3), "K_right": np.eye(3), "R": np.eye(2), "T": [1, 0, 0]})
+        as_rig({"K_left": np.eye(3), "K_right": np.eye(3), "R": np.eye(2), "T": [1, 0, 0]})
     with pytest.raises(DataFormatError, match="not found"):
         read_rig_json(tmp_path / "rig.json")
     bad = tmp_path / "bad.json"
@@ -209,10 +209,10 @@ def test_rig_errors(tmp_path):
 
 
 def test_read_rig_json_round_trip(tmp_path, distorted_rig):
-    distorted_rig.to_json(tmp_path / "rig.json")
+    write_rig_json(distorted_rig, tmp_path / "rig.json")
     data = read_rig_json(tmp_path / "rig.json")
-    np.testing.assert_allclose(data["K_left"], distorted_rig.K_left)
-    np.testing.assert_allclose(rig_cameras(data).T, distorted_rig.T)
+    np.testing.assert_allclose(data.K_left, distorted_rig.K_left)
+    np.testing.assert_allclose(as_rig(data).T, distorted_rig.T)
 
 
 # --- triangulation ---------------------------------------------------------------------

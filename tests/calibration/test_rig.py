@@ -9,7 +9,13 @@ import cv2
 import numpy as np
 import pytest
 
-from pointshape.calibration.rig import StereoRig, load_rig, matrix_about_y
+from pointshape.calibration.rig import (
+    StereoRig,
+    load_rig,
+    matrix_about_y,
+    read_rig_json,
+    write_rig_json,
+)
 from pointshape.errors import ConfigError, DataFormatError, InputError
 from pointshape.frames import invert_transform, transform_from, transform_points
 
@@ -169,8 +175,8 @@ def test_rectified_images_rows_match():
 
 def test_json_round_trip(tmp_path):
     rig = parallel_rig(tracker2camera=np.eye(4)).with_vergence(5.0)
-    path = rig.to_json(tmp_path / "rig.json")
-    back = StereoRig.from_json(path)
+    path = write_rig_json(rig, tmp_path / "rig.json")
+    back = read_rig_json(path)
     for key in (
         "K_left",
         "dist_left",
@@ -198,19 +204,19 @@ def test_json_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"image_size": [640, 480],\n "K_left": }')
     with pytest.raises(DataFormatError, match=r"bad.json:2: invalid JSON"):
-        StereoRig.from_json(bad)
+        read_rig_json(bad)
     data = parallel_rig().to_dict()
     del data["T"]
     (tmp_path / "m.json").write_text(json.dumps(data))
     with pytest.raises(DataFormatError, match="missing key.*T"):
-        StereoRig.from_json(tmp_path / "m.json")
+        read_rig_json(tmp_path / "m.json")
     data = parallel_rig().to_dict()
     data["K_left"] = [[1, 0], [0, 1]]
     (tmp_path / "k.json").write_text(json.dumps(data))
     with pytest.raises(DataFormatError, match=r"K_left of shape \(3, 3\)"):
-        StereoRig.from_json(tmp_path / "k.json")
+        read_rig_json(tmp_path / "k.json")
     with pytest.raises(DataFormatError, match="not found"):
-        StereoRig.from_json(tmp_path / "none.json")
+        read_rig_json(tmp_path / "none.json")
     with pytest.raises(DataFormatError, match="unknown rig file type"):
         load_rig(tmp_path / "rig.txt")
 
@@ -242,7 +248,7 @@ def test_device_config(configs_dir):
 
 def test_config_from_calibration_json(tmp_path):
     base = parallel_rig()
-    base.to_json(tmp_path / "calib.json")
+    write_rig_json(base, tmp_path / "calib.json")
     cfg = tmp_path / "rig.yaml"
     cfg.write_text(
         "calibration: calib.json\nvergence_deg: 4.0\nfixation_distance_m: 2.5\n"

@@ -10,7 +10,12 @@ import cv2
 import numpy as np
 import pytest
 
-from pointshape.calibration import StereoRig, board_points, calibrate_stereo, find_chessboard
+from pointshape.calibration import (
+    board_points,
+    calibrate_stereo,
+    find_chessboard,
+    read_rig_json,
+)
 from pointshape.cli import main
 from pointshape.errors import DataFormatError, InputError
 from pointshape.io.images import find_stereo_pairs, read_image, write_image
@@ -113,7 +118,7 @@ def test_save_filestorage_and_json(calib, tmp_path):
         "Q",
     ):
         assert key in data
-    rig = StereoRig.from_json(paths["json"])
+    rig = read_rig_json(paths["json"])
     np.testing.assert_allclose(rig.K_left, calib.K_left)
     np.testing.assert_allclose(rig.Q, calib.rectification.Q)
 

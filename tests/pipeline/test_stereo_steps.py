@@ -11,6 +11,7 @@ from pointshape.calibration.rig import load_rig
 from pointshape.cli import main
 from pointshape.errors import ConfigError, DataFormatError, InputError
 from pointshape.io.images import read_image, write_image
+from pointshape.io.rig import write_rig_json
 from pointshape.pipeline import load_pipeline, parse_pipeline, run_pipeline
 
 
@@ -66,9 +67,10 @@ def _pair_folder(tmp_path, size=(64, 48), rig_size=None):
     write_image(folder / "right.png", img[:, 8 : 8 + w])
     K = np.array([[100.0, 0, w / 2], [0, 100.0, h / 2], [0, 0, 1]])
     rw, rh = rig_size or size
-    StereoRig(
+    rig = StereoRig(
         (rw, rh), K, np.zeros(5), K, np.zeros(5), np.eye(3), [-0.1, 0, 0], fixation_distance_m=1.5
-    ).to_json(folder / "rig.json")
+    )
+    write_rig_json(rig, folder / "rig.json")
     return folder
 
 

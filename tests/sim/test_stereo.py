@@ -77,7 +77,7 @@ def test_parallel_rig_opencv_convention():
     A = rig.left2right
     np.testing.assert_allclose(A[:3, :3], np.eye(3), atol=1e-12)
     np.testing.assert_allclose(A[:3, 3], [-0.1, 0, 0], atol=1e-12)  # x_right = x_left - B
-    assert math.isinf(rig.fixation_distance_m)
+    assert math.isinf(rig.fixation_distance)
     d = rig.to_dict()
     assert d["fixation_distance_m"] is None and d["image_size"] == [640, 480]
     np.testing.assert_allclose(d["K_left"], [[800, 0, 319.5], [0, 800, 239.5], [0, 0, 1]])
@@ -92,7 +92,7 @@ def test_fixating_rig_axes_meet_at_the_target():
     target = np.array([0.4, 0.0, 0.15])
     rig = S.make_rig(vergence_deg="fixate", look_at=target)
     dist = np.linalg.norm(target - rig.head2world[:3, 3])
-    assert rig.fixation_distance_m == pytest.approx(dist, rel=1e-12)
+    assert rig.fixation_distance == pytest.approx(dist, rel=1e-12)
     assert rig.vergence_deg == pytest.approx(math.degrees(2 * math.atan(0.05 / dist)))
     for side in ("left", "right"):
         np.testing.assert_allclose(rig.project(target[None], side)[0], [319.5, 239.5], atol=1e-9)
@@ -107,13 +107,13 @@ def test_rig_matches_calibration_rig_loader(tmp_path):
     par = S.make_rig()
     ver = S.make_rig(vergence_deg=7.0)
     t2w = np.eye(4)
-    (tmp_path / "p.json").write_text(json.dumps(par.to_dict(t2w)))
-    (tmp_path / "v.json").write_text(json.dumps(ver.to_dict(t2w)))
-    a = rig_mod.StereoRig.from_json(tmp_path / "p.json").with_vergence(7.0)
-    b = rig_mod.StereoRig.from_json(tmp_path / "v.json")
+    (tmp_path / "p.json").write_text(json.dumps(S.rig_json(par, t2w)))
+    (tmp_path / "v.json").write_text(json.dumps(S.rig_json(ver, t2w)))
+    a = rig_mod.read_rig_json(tmp_path / "p.json").with_vergence(7.0)
+    b = rig_mod.read_rig_json(tmp_path / "v.json")
     for key in ("R", "T", "camera_left2world", "tracker2camera"):
         np.testing.assert_allclose(getattr(a, key), getattr(b, key), atol=1e-12)
-    assert b.fixation_distance == pytest.approx(ver.fixation_distance_m)
+    assert b.fixation_distance == pytest.approx(ver.fixation_distance)
 
 
 @pytest.mark.parametrize(
@@ -140,7 +140,7 @@ def test_horopter_mask_vieth_mueller():
         position=(0, 0, 0),
         look_at=(0, 1, 0),
     )
-    assert rig.fixation_distance_m == pytest.approx(0.8)
+    assert rig.fixation_distance == pytest.approx(0.8)
     # the left camera is toed in: the midline is not its optical axis, so put depth on its rays
     depth = np.full((48, 64), np.inf, np.float32)
     for z, col in ((0.6, 10), (0.79, 20), (0.81, 30), (1.2, 40)):

@@ -19,13 +19,14 @@ from pydantic import Field, field_validator
 from pointshape.errors import ConfigError
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import StepParams, register_step
+from pointshape.rig import StereoRig
 
 
 @dataclass
 class StereoState:
     """What the stereo steps hand on: rig, rectified images, disparity, horopter mask."""
 
-    rig: Any = None
+    rig: StereoRig | None = None
     left: np.ndarray | None = None
     right: np.ndarray | None = None
     disparity: np.ndarray | None = None
@@ -57,7 +58,7 @@ def _resolve_in_input(ctx: RunContext, name: str) -> Path:
     return p if p.is_absolute() else _input_dir(ctx) / p
 
 
-def _register_frames(ctx: RunContext, rig) -> None:
+def _register_frames(ctx: RunContext, rig: StereoRig) -> None:
     ctx.frames.add("camera_left", "world", rig.camera_left2world)
     ctx.frames.add("camera_right", "world", rig.camera_right2world)
     if rig.tracker2camera is not None:
