@@ -26,6 +26,13 @@ def _o3d():
     return o3d
 
 
+#: A point set whose second principal extent is below this fraction of the first
+#: (or below ``_MIN_SPREAD_M`` absolute) is treated as collinear.
+_COLLINEAR_RTOL = 1e-6
+#: Smallest RMS spread (metres) about the centroid a usable point set has.
+_MIN_SPREAD_M = 1e-9
+
+
 def check_points(
     points: np.typing.ArrayLike, min_points: int = 1, name: str = "points"
 ) -> np.ndarray:
@@ -95,3 +102,54 @@ def select(pcd, mask: np.typing.ArrayLike):
 def n_points(pcd) -> int:
     """Number of points of a tensor cloud."""
     return int(pcd.point.positions.shape[0]) if "positions" in pcd.point else 0
+
+
+# --- point sets that fix a rotation (rigid transforms, calibration files) ----------------
+
+
+def check_scatter(scatter: np.ndarray, n_used: int, name: str) -> None:
+    """Raise :class:`InputError` if a weighted 3x3 scatter matrix is of coincident or
+    collinear points (a rigid transform needs spread-out points)."""
+    # RMS spread along the principal axes: square roots of the eigenvalues of the
+    # weighted 3x3 scatter matrix (cheaper than an SVD of the n x 3 points)
+    s = np.sqrt(np.clip(np.linalg.eigvalsh(scatter)[::-1], 0.0, None))
+    if s[0] < _MIN_SPREAD_M:
+        raise InputError(f"all {n_used} {name} coincide; a rigid transform needs spread-out points")
+    if s[1] < max(_COLLINEAR_RTOL * s[0], _MIN_SPREAD_M):
+        raise InputError(
+            f"the {n_used} {name} are collinear (RMS spread along the principal axes "
+            f"{s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}): the rotation about their line is "
+            "undetermined; add points off the line"
+        )
+
+
+def count_weighted(w: np.ndarray, name: str) -> int:
+    """Number of points with positive weight; :class:`InputError` if below 3."""
+    n_used = int(np.count_nonzero(w > 0))
+    if n_used < 3:
+        raise InputError(
+            f"Expected at least 3 {name} (with positive weight) to fix a rigid transform, "
+            f"got {n_used}"
+        )
+    return n_used
+
+
+def check_spread(
+    points: np.ndarray, weights: np.ndarray | None = None, name: str = "points"
+) -> None:
+    """Raise :class:`InputError` if ``points`` cannot fix a rotation (few, coincident, collinear).
+
+    Parameters
+    ----------
+    points : ndarray, shape (n_points, 3)
+    weights : ndarray, shape (n_points,), optional
+        Points with zero weight do not count.
+    name : str
+        How the points are called in the message.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    w = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=np.float64)
+    n_used = count_weighted(w, name)
+    wn = w / w.sum()
+    centred = points - wn @ points
+    check_scatter(centred.T @ (centred * wn[:, None]), n_used, name)

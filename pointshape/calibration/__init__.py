@@ -4,11 +4,17 @@ of the tracker sensor, and rigid transforms between point sets (tracker to camer
 The public surface is this package; the modules behind it are cut by concept:
 
 - :mod:`~pointshape.calibration.stereo`: chessboard stereo calibration (OpenCV).
-- :mod:`~pointshape.calibration.rig`: :class:`StereoRig` (files, vergence, rectification).
+- :mod:`~pointshape.calibration.rig`: re-exports the one rig type,
+  :class:`pointshape.rig.StereoRig`, and its files (:mod:`pointshape.io.rig`).
 - :mod:`~pointshape.calibration.rigid`: Arun's SVD least-squares rigid transform, RANSAC.
 - :mod:`~pointshape.calibration.marker`: white-tape marker detection and triangulation.
+- :mod:`~pointshape.calibration.session`: tracker-camera session folders, marker observation.
 - :mod:`~pointshape.calibration.tracker_camera`: the tracker-camera calibration (paper V-B):
-  correspondences, sessions, ``tracker2camera``, error against N, overlays.
+  ``tracker2camera``, reprojection errors, error against N.
+
+Elsewhere: the pairs CSV (:mod:`pointshape.io.pairs`), the Fig. 12 / 13 figures
+(:mod:`pointshape.render.calibration`), synthetic sessions
+(:mod:`pointshape.sim.marker_session`).
 """
 
 from pointshape.calibration.marker import (
@@ -36,6 +42,12 @@ from pointshape.calibration.rigid import (
     residuals,
     rms_error,
 )
+from pointshape.calibration.session import (
+    MarkerSession,
+    SessionObservations,
+    load_session,
+    observe_session,
+)
 from pointshape.calibration.stereo import (
     StereoCalibration,
     board_points,
@@ -44,31 +56,15 @@ from pointshape.calibration.stereo import (
 )
 from pointshape.calibration.tracker_camera import (
     ErrorCurve,
-    MarkerSession,
-    Pairs,
-    SessionObservations,
     TrackerCameraCalibration,
     calibrate_tracker_camera,
     calibration_summary,
-    draw_disc,
-    fingertip_overlay,
-    format_pairs_csv,
-    load_session,
-    observe_session,
-    overlay_points,
     pixels_of,
-    plot_error_vs_n,
-    random_workspace_points,
-    read_pairs_csv,
-    render_marker_pair,
     reprojection_error_vs_n,
     reprojection_errors,
-    synthetic_rig,
     transform_error,
-    write_pairs_csv,
-    write_png,
-    write_synthetic_session,
 )
+from pointshape.io.pairs import Pairs, format_pairs_csv, read_pairs_csv, write_pairs_csv
 
 __all__ = [
     # stereo rig and chessboard calibration
@@ -97,7 +93,7 @@ __all__ = [
     "locate_marker",
     "project_points",
     "triangulate_points",
-    # tracker-camera calibration
+    # tracker-camera calibration (sessions, pairs files, the transform, error against N)
     "ErrorCurve",
     "MarkerSession",
     "Pairs",
@@ -105,22 +101,13 @@ __all__ = [
     "TrackerCameraCalibration",
     "calibrate_tracker_camera",
     "calibration_summary",
-    "draw_disc",
-    "fingertip_overlay",
     "format_pairs_csv",
     "load_session",
     "observe_session",
-    "overlay_points",
     "pixels_of",
-    "plot_error_vs_n",
-    "random_workspace_points",
     "read_pairs_csv",
-    "render_marker_pair",
     "reprojection_error_vs_n",
     "reprojection_errors",
-    "synthetic_rig",
     "transform_error",
     "write_pairs_csv",
-    "write_png",
-    "write_synthetic_session",
 ]

@@ -17,13 +17,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from pointshape.cloud import check_scatter, check_spread, count_weighted
 from pointshape.errors import InputError
 
-#: A point set whose second principal extent is below this fraction of the first
-#: (or below ``_MIN_SPREAD_M`` absolute) is treated as collinear.
-_COLLINEAR_RTOL = 1e-6
-#: Smallest RMS spread (metres) about the centroid a usable point set has.
-_MIN_SPREAD_M = 1e-9
+__all__ = [
+    "check_spread",
+    "estimate_rigid_transform",
+    "ransac_rigid_transform",
+    "residuals",
+    "rms_error",
+]
 
 
 def _check_pair(src, dst) -> tuple[np.ndarray, np.ndarray]:
@@ -58,51 +61,6 @@ def _check_weights(weights, n: int) -> np.ndarray:
     if not np.all(np.isfinite(w)) or np.any(w < 0):
         raise InputError("Expected finite, non-negative weights")
     return w
-
-
-def _check_scatter(scatter: np.ndarray, n_used: int, name: str) -> None:
-    # RMS spread along the principal axes: square roots of the eigenvalues of the
-    # weighted 3x3 scatter matrix (cheaper than an SVD of the n x 3 points)
-    s = np.sqrt(np.clip(np.linalg.eigvalsh(scatter)[::-1], 0.0, None))
-    if s[0] < _MIN_SPREAD_M:
-        raise InputError(f"all {n_used} {name} coincide; a rigid transform needs spread-out points")
-    if s[1] < max(_COLLINEAR_RTOL * s[0], _MIN_SPREAD_M):
-        raise InputError(
-            f"the {n_used} {name} are collinear (RMS spread along the principal axes "
-            f"{s[0]:.3g}, {s[1]:.3g}, {s[2]:.3g}): the rotation about their line is "
-            "undetermined; add points off the line"
-        )
-
-
-def _count_used(w: np.ndarray, name: str) -> int:
-    n_used = int(np.count_nonzero(w > 0))
-    if n_used < 3:
-        raise InputError(
-            f"Expected at least 3 {name} (with positive weight) to fix a rigid transform, "
-            f"got {n_used}"
-        )
-    return n_used
-
-
-def check_spread(
-    points: np.ndarray, weights: np.ndarray | None = None, name: str = "points"
-) -> None:
-    """Raise :class:`InputError` if ``points`` cannot fix a rotation (few, coincident, collinear).
-
-    Parameters
-    ----------
-    points : ndarray, shape (n_points, 3)
-    weights : ndarray, shape (n_points,), optional
-        Points with zero weight do not count.
-    name : str
-        How the points are called in the message.
-    """
-    points = np.asarray(points, dtype=np.float64)
-    w = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=np.float64)
-    n_used = _count_used(w, name)
-    wn = w / w.sum()
-    centred = points - wn @ points
-    _check_scatter(centred.T @ (centred * wn[:, None]), n_used, name)
 
 
 def estimate_rigid_transform(
@@ -146,15 +104,15 @@ def estimate_rigid_transform(
     """
     src, dst = _check_pair(src, dst)
     w = _check_weights(weights, src.shape[0])
-    n_used = _count_used(w, "points")
+    n_used = count_weighted(w, "points")
     wn = w / w.sum()
     src_c = wn @ src
     dst_c = wn @ dst
     A = src - src_c
     B = dst - dst_c
     Aw = A * wn[:, None]
-    _check_scatter(Aw.T @ A, n_used, "src points")
-    _check_scatter(B.T @ (B * wn[:, None]), n_used, "dst points")
+    check_scatter(Aw.T @ A, n_used, "src points")
+    check_scatter(B.T @ (B * wn[:, None]), n_used, "dst points")
     U, _, Vt = np.linalg.svd(Aw.T @ B)
     d = 1.0 if np.linalg.det(Vt.T @ U.T) >= 0 else -1.0
     R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T

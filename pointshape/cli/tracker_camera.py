@@ -74,19 +74,17 @@ def tracker_camera(
     import numpy as np
 
     from pointshape.calibration.rig import load_rig
+    from pointshape.calibration.session import load_session, observe_session
     from pointshape.calibration.tracker_camera import (
         calibrate_tracker_camera,
         calibration_summary,
-        load_session,
-        observe_session,
         pixels_of,
-        plot_error_vs_n,
-        read_pairs_csv,
         reprojection_error_vs_n,
-        write_pairs_csv,
     )
     from pointshape.errors import ConfigError, DataFormatError, InputError
     from pointshape.io.outdir import atomic_write_json, atomic_write_text, staged_output_dir
+    from pointshape.io.pairs import read_pairs_csv, write_pairs_csv
+    from pointshape.render.calibration import plot_error_vs_n
 
     if (pairs is None) == (session is None):
         raise ConfigError("give exactly one of --pairs FILE.csv or --session DIR")

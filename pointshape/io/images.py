@@ -89,6 +89,42 @@ def read_image(path: str | Path, mode: ImageMode = "color") -> np.ndarray:
     return image
 
 
+def _check_writable(image: np.ndarray) -> np.ndarray:
+    image = np.asarray(image)
+    if image.ndim not in (2, 3) or image.size == 0:
+        raise InputError(f"Expected an image of shape (h, w) or (h, w, c), got shape {image.shape}")
+    if image.dtype not in (np.uint8, np.uint16):
+        raise InputError(f"Expected a uint8 or uint16 image, got dtype {image.dtype}")
+    return image
+
+
+def encode_image(image: np.ndarray, suffix: str = ".png", compression: int | None = None) -> bytes:
+    """Encode an image (grey or BGR, uint8 or uint16) with OpenCV; the one image encoder.
+
+    Parameters
+    ----------
+    image : ndarray, shape (h, w) or (h, w, 3)
+    suffix : str
+        Format, e.g. ``".png"``.
+    compression : int, optional
+        PNG compression level 0..9 (OpenCV's default when None). Same pixels and level give
+        the same bytes.
+
+    Returns
+    -------
+    data : bytes
+    """
+    cv2 = _cv2()
+    image = _check_writable(image)
+    params = [] if compression is None else [cv2.IMWRITE_PNG_COMPRESSION, int(compression)]
+    ok, buf = cv2.imencode(suffix, np.ascontiguousarray(image), params)
+    if not ok:  # pragma: no cover - OpenCV fails only on absurd input
+        raise InputError(
+            f"OpenCV could not encode a {image.dtype} image of shape {image.shape} as {suffix}"
+        )
+    return buf.tobytes()
+
+
 def write_image(path: str | Path, image: np.ndarray) -> Path:
     """Write ``image`` (format from the suffix, PNG recommended), atomically.
 
@@ -103,26 +139,19 @@ def write_image(path: str | Path, image: np.ndarray) -> Path:
     -------
     path : Path
     """
-    cv2 = _cv2()
     path = Path(path)
-    image = np.asarray(image)
-    if image.ndim not in (2, 3) or image.size == 0:
-        raise InputError(f"Expected an image of shape (h, w) or (h, w, c), got shape {image.shape}")
-    if image.dtype not in (np.uint8, np.uint16):
-        raise InputError(f"Expected a uint8 or uint16 image, got dtype {image.dtype}")
+    image = _check_writable(image)
     suffix = path.suffix.lower()
     if suffix not in IMAGE_SUFFIXES:
         raise InputError(
             f"{path}: unknown image suffix {path.suffix!r}; expected one of "
             f"{', '.join(IMAGE_SUFFIXES)}"
         )
-    ok, buf = cv2.imencode(suffix, image)
-    if not ok:
-        raise InputError(
-            f"{path}: OpenCV could not encode a {image.dtype} image of shape "
-            f"{image.shape} as {suffix}"
-        )
-    return atomic_write_bytes(path, buf.tobytes())
+    try:
+        data = encode_image(image, suffix)
+    except InputError as exc:  # pragma: no cover - OpenCV fails only on absurd input
+        raise InputError(f"{path}: {exc}") from None
+    return atomic_write_bytes(path, data)
 
 
 def read_stereo_pair(

@@ -198,8 +198,7 @@ def _camera_job(cam: PinholeCamera) -> dict[str, Any]:
 
 def write_png(path: str | Path, rgb: np.ndarray, compression: int = 6) -> Path:
     """Write an RGB image, shape (h, w, 3) uint8, as PNG, atomically (same pixels -> same bytes)."""
-    import cv2
-
+    from pointshape.io.images import encode_image
     from pointshape.io.outdir import atomic_write_bytes
 
     path = Path(path)
@@ -211,14 +210,7 @@ def write_png(path: str | Path, rgb: np.ndarray, compression: int = 6) -> Path:
             f"Expected an RGB image of shape (h, w, 3) uint8, got shape {rgb.shape} "
             f"dtype {rgb.dtype}"
         )
-    ok, buf = cv2.imencode(
-        ".png",
-        np.ascontiguousarray(rgb[..., ::-1]),
-        [cv2.IMWRITE_PNG_COMPRESSION, int(compression)],
-    )
-    if not ok:  # pragma: no cover - OpenCV fails only on absurd input
-        raise InputError(f"could not encode {path} as PNG")
-    return atomic_write_bytes(path, buf.tobytes())
+    return atomic_write_bytes(path, encode_image(rgb[..., ::-1], ".png", compression))
 
 
 def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill, trim):

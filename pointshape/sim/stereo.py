@@ -728,16 +728,9 @@ def _noisy(rgb: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
 
 
 def _png_bytes(rgb: np.ndarray, compression: int) -> bytes:
-    import cv2
+    from pointshape.io.images import encode_image
 
-    ok, buf = cv2.imencode(
-        ".png",
-        np.ascontiguousarray(rgb[..., ::-1]),
-        [cv2.IMWRITE_PNG_COMPRESSION, int(compression)],
-    )
-    if not ok:  # pragma: no cover
-        raise InputError("could not encode PNG")
-    return buf.tobytes()
+    return encode_image(rgb[..., ::-1], ".png", compression)
 
 
 def _npy_bytes(arr: np.ndarray) -> bytes:

@@ -16,15 +16,15 @@ from pointshape.calibration.marker import (
     triangulate_points,
 )
 from pointshape.calibration.rig import StereoRig
-from pointshape.calibration.tracker_camera import (
+from pointshape.errors import DataFormatError, InputError
+from pointshape.io.rig import read_rig_json, write_rig_json
+from pointshape.rig import as_rig
+from pointshape.sim.marker_session import (
     draw_disc,
     random_workspace_points,
     render_marker_pair,
     synthetic_rig,
 )
-from pointshape.errors import DataFormatError, InputError
-from pointshape.io.rig import read_rig_json, write_rig_json
-from pointshape.rig import as_rig
 
 # Tolerances in one place.
 CENTROID_PX = 0.05  # sub-pixel centre of a drawn disc in noise (measured: ~0.007 mean)

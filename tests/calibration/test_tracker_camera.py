@@ -12,29 +12,29 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pointshape.calibration.marker import project_points
+from pointshape.calibration.session import load_session, observe_session
 from pointshape.calibration.tracker_camera import (
-    INDEX_BGR,
-    THUMB_BGR,
-    Pairs,
     calibrate_tracker_camera,
     calibration_summary,
-    draw_disc,
-    fingertip_overlay,
-    format_pairs_csv,
-    load_session,
-    observe_session,
-    plot_error_vs_n,
-    random_workspace_points,
-    read_pairs_csv,
     reprojection_error_vs_n,
     reprojection_errors,
-    synthetic_rig,
     transform_error,
-    write_pairs_csv,
-    write_synthetic_session,
 )
 from pointshape.cli import main
 from pointshape.errors import ConfigError, DataFormatError, InputError
+from pointshape.io.pairs import Pairs, format_pairs_csv, read_pairs_csv, write_pairs_csv
+from pointshape.render.calibration import (
+    INDEX_BGR,
+    THUMB_BGR,
+    fingertip_overlay,
+    plot_error_vs_n,
+)
+from pointshape.sim.marker_session import (
+    draw_disc,
+    random_workspace_points,
+    synthetic_rig,
+    write_synthetic_session,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED_SESSION = ROOT / "datasets" / "wine_bottle" / "stereo" / "calibration"

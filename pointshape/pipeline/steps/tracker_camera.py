@@ -47,8 +47,8 @@ def _rig(ctx: RunContext, rig: str | None):
 
 
 def _pairs(ctx: RunContext, name: str):
-    from pointshape.calibration.tracker_camera import Pairs
     from pointshape.cloud import attributes_of, points_of
+    from pointshape.io.pairs import Pairs
 
     pcd = ctx.cloud(name)
     attrs = attributes_of(pcd)
@@ -91,8 +91,9 @@ class DetectMarkersParams(StepParams):
 
 @register_step(DetectMarkersParams)
 def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
-    from pointshape.calibration.tracker_camera import load_session, observe_session, write_pairs_csv
+    from pointshape.calibration.session import load_session, observe_session
     from pointshape.cloud import to_cloud
+    from pointshape.io.pairs import write_pairs_csv
 
     folder = ctx.resolve(p.session) if p.session is not None else ctx.require_input()
     session = load_session(folder, None if p.rig is None else ctx.resolve(p.rig))
@@ -190,8 +191,9 @@ class ErrorVsNParams(StepParams):
 
 @register_step(ErrorVsNParams)
 def tracker_camera_error_vs_n(ctx: RunContext, p: ErrorVsNParams) -> None:
-    from pointshape.calibration.tracker_camera import plot_error_vs_n, reprojection_error_vs_n
+    from pointshape.calibration.tracker_camera import reprojection_error_vs_n
     from pointshape.io.outdir import atomic_write_json, atomic_write_text
+    from pointshape.render.calibration import plot_error_vs_n
 
     pairs = _pairs(ctx, p.markers)
     rig = _rig(ctx, p.rig)
@@ -252,10 +254,10 @@ class FingertipOverlayParams(StepParams):
 
 @register_step(FingertipOverlayParams)
 def fingertip_overlay_step(ctx: RunContext, p: FingertipOverlayParams) -> None:
-    from pointshape.calibration.tracker_camera import fingertip_overlay, write_png
     from pointshape.cloud import attributes_of, points_of
     from pointshape.frames import transform_points
-    from pointshape.io.images import read_image
+    from pointshape.io.images import read_image, write_image
+    from pointshape.render.calibration import fingertip_overlay
 
     if (p.cloud is None) == (p.recording is None):
         raise ConfigError(f"step {ctx.step}: give exactly one of 'cloud' or 'recording'")
@@ -301,7 +303,7 @@ def fingertip_overlay_step(ctx: RunContext, p: FingertipOverlayParams) -> None:
         p.camera,
         p.radius_px,
     )
-    write_png(ctx.output(f"{p.name}.png"), drawn)
+    write_image(ctx.output(f"{p.name}.png"), drawn)
     _section(ctx)["overlay"] = {
         "image": str(image_path),
         "file": f"{p.name}.png",
