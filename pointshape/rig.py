@@ -45,7 +45,15 @@ from pointshape.frames import (
     transform_points,
 )
 
-__all__ = ["Rectification", "Side", "StereoRig", "as_rig", "check_dist", "matrix_about_y"]
+__all__ = [
+    "Rectification",
+    "Side",
+    "StereoRig",
+    "as_rig",
+    "check_dist",
+    "matrix_about_y",
+    "subtended_cos",
+]
 
 #: Which camera of the pair.
 Side = Literal["left", "right"]
@@ -488,6 +496,28 @@ class StereoRig:
             return cls(**kwargs)
         except (InputError, TypeError, ValueError) as exc:
             raise DataFormatError(f"invalid rig: {exc}", path=source) from None
+
+
+def subtended_cos(points: np.ndarray, right_centre: np.typing.ArrayLike) -> np.ndarray:
+    """Cosine of the angle the two camera centres subtend at each point (the horopter test).
+
+    The left centre is the origin of the points' frame, the right one ``right_centre``; a
+    point is in front of the Vieth-Mueller circle through the fixation point when this
+    angle exceeds the vergence angle (inscribed-angle theorem).
+
+    Parameters
+    ----------
+    points : ndarray, shape (..., 3)
+    right_centre : array-like, shape (3,)
+
+    Returns
+    -------
+    cos : ndarray, shape (...)
+        NaN where a point sits on a camera centre.
+    """
+    a = np.asarray(points, dtype=np.float64)
+    c = a - np.asarray(right_centre, dtype=np.float64)
+    return (a * c).sum(axis=-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(c, axis=-1))
 
 
 #: Keys a rig mapping needs for :func:`as_rig` (and their shapes).

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from pointshape.errors import InputError
 from pointshape.rig import Rectification, StereoRig, as_rig
@@ -98,6 +99,56 @@ class MarkerCandidate:
     rejected: str = ""
 
 
+class MarkerDetectionFields(BaseModel):
+    """The marker detector's parameters, their defaults and bounds, written once.
+
+    :class:`MarkerDetection` is the frozen object the detector takes; the
+    ``detect_markers`` pipeline step has these fields as its YAML keys (it inherits them).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    select: Literal["unique", "largest"] = Field(
+        "unique", description="several candidates: raise (unique) or take the largest"
+    )
+    threshold: float | None = Field(
+        None, gt=0, lt=1, description="grey level 0..1; default halfway between background and peak"
+    )
+    min_area: int = Field(6, ge=1, le=1_000_000, description="pixels")
+    max_area: int | None = Field(
+        None, ge=1, le=100_000_000, description="pixels (default: 5% of the image)"
+    )
+    max_aspect: float = Field(3.0, ge=1, le=100, description="long / short axis of the blob")
+    min_fill: float = Field(0.6, ge=0, le=2, description="blob area / moment-ellipse area")
+    min_contrast: float = Field(0.15, gt=0, le=1, description="peak minus background, 0..1")
+    brightness: Literal["white", "gray"] = Field(
+        "white", description="colour images: min of B, G, R (white tape) or luminance"
+    )
+
+
+class MarkerDetection(MarkerDetectionFields):
+    """Frozen parameters of :func:`detect_marker` (see :class:`MarkerDetectionFields`).
+
+    ``MarkerDetection.of(**overrides)`` builds one and turns a bad value into an
+    :class:`InputError` naming the parameter.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @classmethod
+    def of(cls, detection: MarkerDetection | None = None, **overrides: Any) -> MarkerDetection:
+        """``detection`` (default: the defaults) with ``overrides`` applied, validated."""
+        base = {} if detection is None else detection.model_dump()
+        try:
+            return cls(**{**base, **overrides})
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            key = ".".join(str(k) for k in err["loc"]) or "marker detection"
+            raise InputError(
+                f"marker detection parameter {key}: {err['msg']} (got {err.get('input')!r})"
+            ) from None
+
+
 def read_gray(
     image: str | Path | np.typing.ArrayLike,
     name: str = "image",
@@ -154,16 +205,11 @@ def read_gray(
     raise InputError(f"Expected {name} of dtype uint8, uint16 or float, got {img.dtype}")
 
 
-def _blobs(
-    gray: np.ndarray,
-    threshold: float | None,
-    min_area: int,
-    max_area: int | None,
-    max_aspect: float,
-    min_fill: float,
-    min_contrast: float,
-) -> list[MarkerCandidate]:
+def _blobs(gray: np.ndarray, d: MarkerDetection) -> list[MarkerCandidate]:
     import cv2
+
+    threshold, min_area, max_area = d.threshold, d.min_area, d.max_area
+    max_aspect, min_fill, min_contrast = d.max_aspect, d.min_fill, d.min_contrast
 
     # background level: the median (of every 4th pixel in each direction, for speed)
     background = float(np.median(gray[::4, ::4]))
@@ -217,14 +263,8 @@ def _blobs(
 
 def find_marker_candidates(
     image: str | Path | np.typing.ArrayLike,
-    *,
-    threshold: float | None = None,
-    min_area: int = 6,
-    max_area: int | None = None,
-    max_aspect: float = 3.0,
-    min_fill: float = 0.6,
-    min_contrast: float = 0.15,
-    brightness: Literal["white", "gray"] = "white",
+    detection: MarkerDetection | None = None,
+    **overrides: Any,
 ) -> list[MarkerCandidate]:
     """Bright compact blobs that could be the white-tape marker, largest first.
 
@@ -232,42 +272,35 @@ def find_marker_candidates(
     ----------
     image : path or array-like, shape (h, w) or (h, w, 3)
         Grey or BGR image (uint8, uint16, or float in [0, 1]).
-    threshold : float, optional
-        Grey level in [0, 1] above which a pixel is bright. Default: halfway
-        between the background (the median) and the brightest spot.
-    min_area, max_area : int
-        Blob area limits in pixels (``max_area`` default: 5% of the image).
-    max_aspect : float
-        Largest long/short axis ratio of the blob's moment ellipse.
-    min_fill : float
-        Smallest blob area over its moment-ellipse area (rejects ragged blobs).
-    min_contrast : float
-        Smallest peak-minus-background brightness (0..1) for any blob to count.
-    brightness : {"white", "gray"}
-        How a colour image becomes one channel (see :func:`read_gray`).
+    detection : MarkerDetection, optional
+        The parameters (default: :class:`MarkerDetection`'s defaults):
+        ``threshold`` (grey level in [0, 1] above which a pixel is bright; default
+        halfway between the background, the median, and the brightest spot),
+        ``min_area``/``max_area`` (blob area limits, pixels; ``max_area`` default 5% of the
+        image), ``max_aspect`` (largest long/short axis ratio of the moment ellipse),
+        ``min_fill`` (smallest blob area over its moment-ellipse area: rejects ragged
+        blobs), ``min_contrast`` (smallest peak-minus-background brightness, 0..1),
+        ``brightness`` (how a colour image becomes one channel, see :func:`read_gray`).
+    **overrides
+        Fields of :class:`MarkerDetection` to change (``min_area=1``, ...).
 
     Returns
     -------
     candidates : list of MarkerCandidate
         The blobs that passed every filter.
     """
-    gray = read_gray(image, brightness=brightness)
-    blobs = _blobs(gray, threshold, min_area, max_area, max_aspect, min_fill, min_contrast)
+    d = MarkerDetection.of(detection, **overrides)
+    gray = read_gray(image, brightness=d.brightness)
+    blobs = _blobs(gray, d)
     return sorted((b for b in blobs if not b.rejected), key=lambda b: -b.area)
 
 
 def detect_marker(
     image: str | Path | np.typing.ArrayLike,
+    detection: MarkerDetection | None = None,
     *,
     name: str | None = None,
-    select: Literal["unique", "largest"] = "unique",
-    threshold: float | None = None,
-    min_area: int = 6,
-    max_area: int | None = None,
-    max_aspect: float = 3.0,
-    min_fill: float = 0.6,
-    min_contrast: float = 0.15,
-    brightness: Literal["white", "gray"] = "white",
+    **overrides: Any,
 ) -> np.ndarray:
     """Sub-pixel centre (u, v) of the one white-tape marker in an image.
 
@@ -276,10 +309,11 @@ def detect_marker(
     image : path or array-like, shape (h, w) or (h, w, 3)
     name : str, optional
         How the image is called in messages (default: its path, or "image").
-    select : {"unique", "largest"}
-        With several candidates: raise (``"unique"``, default) or take the largest.
-    threshold, min_area, max_area, max_aspect, min_fill, min_contrast, brightness
-        See :func:`find_marker_candidates`.
+    detection : MarkerDetection, optional
+        See :func:`find_marker_candidates`; its ``select`` says what to do with several
+        candidates: raise (``"unique"``, default) or take the largest.
+    **overrides
+        Fields of :class:`MarkerDetection` to change.
 
     Returns
     -------
@@ -293,12 +327,12 @@ def detect_marker(
     InputError
         No marker found, or (``select="unique"``) more than one candidate.
     """
-    if select not in ("unique", "largest"):
-        raise InputError(f"Expected select 'unique' or 'largest', got {select!r}")
+    d = MarkerDetection.of(detection, **overrides)
+    select, min_contrast = d.select, d.min_contrast
     if name is None:
         name = str(image) if isinstance(image, (str, Path)) else "image"
-    gray = read_gray(image, name=name, brightness=brightness)
-    blobs = _blobs(gray, threshold, min_area, max_area, max_aspect, min_fill, min_contrast)
+    gray = read_gray(image, name=name, brightness=d.brightness)
+    blobs = _blobs(gray, d)
     good = sorted((b for b in blobs if not b.rejected), key=lambda b: -b.area)
     if not good:
         if not blobs:
@@ -445,7 +479,8 @@ def locate_marker(
     right: str | Path | np.typing.ArrayLike,
     rig: StereoRig | Mapping[str, Any],
     rectification: Rectification | Sequence[np.ndarray] | None = None,
-    **detect_kwargs: Any,
+    detection: MarkerDetection | None = None,
+    **overrides: Any,
 ) -> MarkerObservation:
     """Detect the marker in a left/right pair and triangulate its centre (camera_left frame).
 
@@ -456,8 +491,10 @@ def locate_marker(
     rig : stereo rig
     rectification : tuple (R1, R2, P1, P2), optional
         See :func:`triangulate_points`.
-    **detect_kwargs
-        Passed to :func:`detect_marker` (``select``, ``min_area``, ...).
+    detection : MarkerDetection, optional
+        The detector's parameters (see :func:`detect_marker`).
+    **overrides
+        Fields of :class:`MarkerDetection` to change (``select``, ``min_area``, ...).
 
     Raises
     ------
@@ -468,9 +505,9 @@ def locate_marker(
     names = {}
     for side, img in (("left", left), ("right", right)):
         names[side] = f"{side} image {img}" if isinstance(img, (str, Path)) else f"{side} image"
-    brightness = detect_kwargs.pop("brightness", "white")
-    gl = read_gray(left, names["left"], brightness)
-    gr = read_gray(right, names["right"], brightness)
+    d = MarkerDetection.of(detection, **overrides)
+    gl = read_gray(left, names["left"], d.brightness)
+    gr = read_gray(right, names["right"], d.brightness)
     if gl.shape != gr.shape:
         raise InputError(
             f"left and right images differ in size: {gl.shape[1]}x{gl.shape[0]} vs "
@@ -482,8 +519,8 @@ def locate_marker(
             f"{names['left']} is {gl.shape[1]}x{gl.shape[0]} but the rig's image_size is "
             f"{cams.image_size[0]}x{cams.image_size[1]}"
         )
-    uvl = detect_marker(gl, name=names["left"], **detect_kwargs)
-    uvr = detect_marker(gr, name=names["right"], **detect_kwargs)
+    uvl = detect_marker(gl, d, name=names["left"])
+    uvr = detect_marker(gr, d, name=names["right"])
     point = triangulate_points(uvl, uvr, cams, rectification)[0]
     if rectification is None:
         err = np.array(

@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from pointshape.calibration.marker import locate_marker
+from pointshape.calibration.marker import MarkerDetection, locate_marker
 from pointshape.errors import DataFormatError, InputError
 from pointshape.io.pairs import (
     CAMERA_COLUMNS,
@@ -215,7 +215,8 @@ class SessionObservations:
 def observe_session(
     session: MarkerSession,
     on_missing: Literal["skip", "raise"] = "skip",
-    **detect_kwargs: Any,
+    detection: MarkerDetection | None = None,
+    **overrides: Any,
 ) -> SessionObservations:
     """Detect and triangulate the marker in every stereo pair of a session.
 
@@ -225,8 +226,10 @@ def observe_session(
     on_missing : {"skip", "raise"}
         A pair where the marker is not found (or is ambiguous) is skipped and
         reported (default) or raises.
-    **detect_kwargs
-        Passed to :func:`pointshape.calibration.marker.detect_marker`.
+    detection : MarkerDetection, optional
+        The detector's parameters (:func:`pointshape.calibration.marker.detect_marker`).
+    **overrides
+        Fields of :class:`~pointshape.calibration.marker.MarkerDetection` to change.
 
     Raises
     ------
@@ -238,10 +241,11 @@ def observe_session(
     if on_missing not in ("skip", "raise"):
         raise InputError(f"Expected on_missing 'skip' or 'raise', got {on_missing!r}")
     cams = as_rig(session.rig)
+    d = MarkerDetection.of(detection, **overrides)
     keep, cam_pts, uvl, uvr, tri, skipped = [], [], [], [], [], []
     for i, (lp, rp) in enumerate(zip(session.left, session.right, strict=True)):
         try:
-            obs = locate_marker(lp, rp, cams, **detect_kwargs)
+            obs = locate_marker(lp, rp, cams, detection=d)
         except DataFormatError:
             raise
         except InputError as exc:

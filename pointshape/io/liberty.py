@@ -29,7 +29,12 @@ import numpy as np
 
 from pointshape.errors import ConfigError, DataFormatError
 from pointshape.io.outdir import atomic_write_bytes
-from pointshape.io.recording import TrackerRecording
+from pointshape.io.recording import (
+    TrackerRecording,
+    bad_station_rows,
+    station_label,
+    station_row_problem,
+)
 from pointshape.units import metres_per_unit
 
 #: Output-list items this module knows: item -> (name, number of values).
@@ -81,7 +86,6 @@ _ASCII_FORMAT = {
 
 _STATION_RE = re.compile(r"^(\d{1,3})([A-Za-z]?)$", re.ASCII)
 _MAX_SKIPPED_KEPT = 1000  # line numbers kept in TrackerRecording.skipped_lines
-_MAX_STATION = 255  # the binary header holds the station in one byte
 
 
 # --------------------------------------------------------------------------- layout
@@ -154,19 +158,14 @@ def _station_names(stations: Mapping[int, str] | Iterable[int] | None) -> dict[i
     return {int(s): "" for s in stations}
 
 
-def _station_label(s: int, names: Mapping[int, str] | None) -> str:
-    name = names.get(s, "") if names else ""
-    return f"{s} ({name})" if name else str(s)
-
-
 def _check_stations_present(station: np.ndarray, stations: Mapping[int, str], path: Path) -> None:
     """Raise if a station the device config expects never appears in the recording."""
     present = set(np.unique(station).tolist())
     missing = [s for s in sorted(stations) if s not in present]
     if missing:
-        have = ", ".join(_station_label(s, stations) for s in sorted(present))
-        need = ", ".join(_station_label(s, stations) for s in sorted(stations))
-        miss = ", ".join(_station_label(s, stations) for s in missing)
+        have = ", ".join(station_label(s, stations) for s in sorted(present))
+        need = ", ".join(station_label(s, stations) for s in sorted(stations))
+        miss = ", ".join(station_label(s, stations) for s in missing)
         raise DataFormatError(
             f"station {miss} missing: the recording holds only station {have}, "
             f"the device config expects stations {need}",
@@ -191,29 +190,22 @@ def _read_bytes(path: Path) -> bytes:
 def _row_problem(
     layout: _Layout, station: int, values: np.ndarray, stations: Mapping[int, str] | None
 ) -> str | None:
-    """What is wrong with one parsed record (``None`` if nothing): the one message source."""
-    if not 1 <= station <= _MAX_STATION:
-        return f"station {station} is not a station number (expected 1-{_MAX_STATION})"
-    if stations is not None and station not in stations:
-        known = ", ".join(_station_label(s, stations) for s in sorted(stations))
-        return f"unknown station {station}: the device config has stations {known}"
-    bad = np.flatnonzero(~np.isfinite(values))
-    if bad.size:
-        j = int(bad[0])
-        return f"field {j + 2} ({layout.names[j]}) is {values[j]} (expected a finite number)"
-    if "quaternion" in layout.columns and "euler" not in layout.columns:
+    """What is wrong with one parsed record (``None`` if nothing)."""
+    labels = [f"field {j + 2} ({name})" for j, name in enumerate(layout.names)]
+    problem = station_row_problem(
+        station, values, labels, stations, "station {s} is not a station number (expected 1-{max})"
+    )
+    if problem is None and "quaternion" in layout.columns and "euler" not in layout.columns:
         if not np.linalg.norm(values[layout.columns["quaternion"]]) > 0:
             return "quaternion (qw qx qy qz) has zero length"
-    return None
+    return problem
 
 
 def _bad_rows(
     layout: _Layout, station: np.ndarray, values: np.ndarray, stations: Mapping[int, str] | None
 ) -> np.ndarray:
     """Vectorised :func:`_row_problem`: mask of records with a problem."""
-    bad = (station < 1) | (station > _MAX_STATION) | ~np.isfinite(values).all(axis=1)
-    if stations is not None:
-        bad |= ~np.isin(station, np.fromiter(stations, dtype=np.int64))
+    bad = bad_station_rows(station, values, stations)
     if "quaternion" in layout.columns and "euler" not in layout.columns:
         bad |= ~(np.linalg.norm(values[:, layout.columns["quaternion"]], axis=1) > 0)
     return bad

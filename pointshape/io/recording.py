@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+#: Largest station number (the Liberty's binary header holds it in one byte).
+MAX_STATION = 255
 
 
 @dataclass
@@ -64,3 +68,61 @@ class TrackerRecording:
             self.frame[m],
             self.source,
         )
+
+
+# --- the row checks every tracker reader shares ---------------------------------------------
+
+
+def station_label(s: int, names: Mapping[int, str] | None) -> str:
+    """``"1 (thumb)"`` for a station with a name in ``names``, else ``"1"``."""
+    name = names.get(s, "") if names else ""
+    return f"{s} ({name})" if name else str(s)
+
+
+def bad_station_rows(
+    station: np.ndarray, values: np.ndarray, stations: Mapping[int, str] | None
+) -> np.ndarray:
+    """Mask of tracker rows with a problem: a station that is not a whole number in
+    1..:data:`MAX_STATION` (or not one of ``stations``), or a value that is not finite.
+
+    Vectorised :func:`station_row_problem`; ``station`` may be float (a CSV column).
+    """
+    station = np.asarray(station)
+    bad = ~np.isfinite(values).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        bad |= (station != np.round(station)) | (station < 1) | (station > MAX_STATION)
+        if stations is not None:
+            bad |= ~np.isin(station, np.fromiter(stations, dtype=np.float64))
+    return bad
+
+
+def station_row_problem(
+    station: float,
+    values: np.ndarray,
+    labels: Sequence[str],
+    stations: Mapping[int, str] | None,
+    bad_station: str,
+) -> str | None:
+    """What is wrong with one tracker row (``None`` if nothing): the one message source.
+
+    Parameters
+    ----------
+    station : float
+    values : ndarray, shape (k,)
+    labels : sequence of str, length k
+        How each value is named in the message (``"field 3 (y)"``, ``"column 'y'"``).
+    stations : mapping of int to str, optional
+        The stations the device config expects.
+    bad_station : str
+        Message template for a station out of range, with ``{s}`` and ``{max}``.
+    """
+    if station != round(station) or not 1 <= station <= MAX_STATION:
+        return bad_station.format(s=f"{station:g}", max=MAX_STATION)
+    if stations is not None and int(station) not in stations:
+        known = ", ".join(station_label(s, stations) for s in sorted(stations))
+        return f"unknown station {int(station)}: the device config has stations {known}"
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        j = int(bad[0])
+        return f"{labels[j]} is {values[j]} (expected a finite number)"
+    return None

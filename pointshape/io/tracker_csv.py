@@ -17,18 +17,20 @@ import numpy as np
 from pointshape.errors import DataFormatError
 from pointshape.io.liberty import (
     _MAX_SKIPPED_KEPT,
-    _MAX_STATION,
     _check_on_error,
     _check_stations_present,
     _check_units,
     _frames_from_counter,
     _frames_from_stations,
     _read_bytes,
-    _station_label,
     _station_names,
 )
 from pointshape.io.outdir import atomic_write_text
-from pointshape.io.recording import TrackerRecording
+from pointshape.io.recording import (
+    TrackerRecording,
+    bad_station_rows,
+    station_row_problem,
+)
 from pointshape.units import metres_per_unit
 
 #: Columns a tracker CSV must have, in the order the reader stores them.
@@ -65,32 +67,28 @@ def _header(text: str, path: Path) -> tuple[int, list[str], dict[str, int]]:
     return number, names, where
 
 
+def _checked_columns(where: dict[str, int]) -> list[str]:
+    return [c for c in REQUIRED_COLUMNS + OPTIONAL_COLUMNS if c in where and c != "station"]
+
+
 def _row_problem(
     row: np.ndarray, names: list[str], where: dict[str, int], stations: Mapping[int, str] | None
 ) -> str | None:
-    for name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
-        if name in where and not np.isfinite(row[where[name]]):
-            return f"column {name!r} is {row[where[name]]} (expected a finite number)"
-    s = row[where["station"]]
-    if s != np.round(s) or not 1 <= s <= _MAX_STATION:
-        return f"column 'station' is {s:g} (expected a station number 1-{_MAX_STATION})"
-    if stations is not None and int(s) not in stations:
-        known = ", ".join(_station_label(k, stations) for k in sorted(stations))
-        return f"unknown station {int(s)}: the device config has stations {known}"
-    return None
+    cols = _checked_columns(where)
+    return station_row_problem(
+        float(row[where["station"]]),
+        row[[where[c] for c in cols]],
+        [f"column {c!r}" for c in cols],
+        stations,
+        "column 'station' is {s} (expected a station number 1-{max})",
+    )
 
 
 def _bad_rows(
     table: np.ndarray, where: dict[str, int], stations: Mapping[int, str] | None
 ) -> np.ndarray:
-    used = [where[c] for c in REQUIRED_COLUMNS + OPTIONAL_COLUMNS if c in where]
-    bad = ~np.isfinite(table[:, used]).all(axis=1)
-    s = table[:, where["station"]]
-    with np.errstate(invalid="ignore"):
-        bad |= (s != np.round(s)) | (s < 1) | (s > _MAX_STATION)
-        if stations is not None:
-            bad |= ~np.isin(s, np.fromiter(stations, dtype=np.float64))
-    return bad
+    cols = [where[c] for c in _checked_columns(where)]
+    return bad_station_rows(table[:, where["station"]], table[:, cols], stations)
 
 
 def read_tracker_csv(

@@ -43,7 +43,7 @@ from pointshape.frames import (
     invert_transform,
     transform_points,
 )
-from pointshape.rig import StereoRig, matrix_about_y
+from pointshape.rig import StereoRig, matrix_about_y, subtended_cos
 
 __all__ = [
     "SceneConfig",
@@ -202,10 +202,8 @@ def horopter_mask(depth: np.ndarray, rig: StereoRig) -> np.ndarray:
     finite = np.isfinite(z)
     z = np.where(finite, z, 1.0)
     P = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
-    cl = np.zeros(3)
     cr = invert_transform(rig.left2right)[:3, 3]  # right camera centre, left frame
-    a, b = cl - P, cr - P
-    cos = (a * b).sum(-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    cos = subtended_cos(P, cr)
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     return finite & (angle > rig.vergence_deg)
 

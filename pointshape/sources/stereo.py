@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from pointshape.errors import InputError
+from pointshape.rig import subtended_cos
 
 if TYPE_CHECKING:
     from pointshape.calibration.rig import StereoRig
@@ -559,9 +560,8 @@ def horopter_mask(
         b = float(1.0 / Q[3, 2])  # signed baseline in the rectified frame: C_r = (b, 0, 0)
         gamma_f = 2.0 * math.atan(abs(b) / (2.0 * zf))
         a = xyz.astype(np.float64)
-        c = a - np.array([b, 0.0, 0.0])
         with np.errstate(invalid="ignore", over="ignore"):
-            cosg = (a * c).sum(axis=2) / (np.linalg.norm(a, axis=2) * np.linalg.norm(c, axis=2))
+            cosg = subtended_cos(a, [b, 0.0, 0.0])
         ok = known & np.isfinite(cosg) & (a[..., 2] > 0)
         mask = ok & (np.where(ok, cosg, 1.0) < math.cos(gamma_f))
     else:

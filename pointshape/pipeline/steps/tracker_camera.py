@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
+from pointshape.calibration.marker import MarkerDetection, MarkerDetectionFields
 from pointshape.errors import ConfigError
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import StepParams, register_step
@@ -66,26 +67,18 @@ def _pairs(ctx: RunContext, name: str):
     )
 
 
-class DetectMarkersParams(StepParams):
-    """Find the white-tape marker in each stereo pair of a session and triangulate it."""
+class DetectMarkersParams(StepParams, MarkerDetectionFields):
+    """Find the white-tape marker in each stereo pair of a session and triangulate it.
+
+    The detector's keys (``select``, ``threshold``, ``min_area``, ...) and their bounds are
+    :class:`~pointshape.calibration.marker.MarkerDetectionFields`.
+    """
 
     op: Literal["detect_markers"] = "detect_markers"
     session: str | None = Field(None, description="session folder (default: the run's input)")
     rig: str | None = Field(None, description="rig JSON/YAML (default: the session's rig.json)")
     output: str = "markers"
     on_missing: Literal["skip", "raise"] = "skip"
-    select: Literal["unique", "largest"] = "unique"
-    threshold: float | None = Field(
-        None, gt=0, lt=1, description="grey level 0..1; default halfway between background and peak"
-    )
-    min_area: int = Field(6, ge=1, le=1_000_000, description="pixels")
-    max_area: int | None = Field(None, ge=1, le=100_000_000, description="pixels")
-    max_aspect: float = Field(3.0, ge=1, le=100)
-    min_fill: float = Field(0.6, ge=0, le=2)
-    min_contrast: float = Field(0.15, gt=0, le=1)
-    brightness: Literal["white", "gray"] = Field(
-        "white", description="colour images: min of B, G, R (white tape) or luminance"
-    )
     pairs_name: str = Field("pairs", pattern=_NAME, description="stem of the pairs CSV")
 
 
@@ -98,18 +91,8 @@ def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
     folder = ctx.resolve(p.session) if p.session is not None else ctx.require_input()
     session = load_session(folder, None if p.rig is None else ctx.resolve(p.rig))
     ctx.add_input(folder)
-    obs = observe_session(
-        session,
-        on_missing=p.on_missing,
-        select=p.select,
-        threshold=p.threshold,
-        min_area=p.min_area,
-        max_area=p.max_area,
-        max_aspect=p.max_aspect,
-        min_fill=p.min_fill,
-        min_contrast=p.min_contrast,
-        brightness=p.brightness,
-    )
+    detection = MarkerDetection(**p.model_dump(include=set(MarkerDetection.model_fields)))
+    obs = observe_session(session, on_missing=p.on_missing, detection=detection)
     pairs = obs.pairs
     ctx.put_cloud(
         p.output,
