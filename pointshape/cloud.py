@@ -10,6 +10,7 @@ where the two meet. Per-point attributes are stored as (n_points, k) tensors
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,6 +19,25 @@ from pointshape.errors import InputError
 #: Largest coordinate magnitude accepted (in any length unit): beyond it a file is corrupt or
 #: its unit is wrong, and covariances would overflow.
 MAX_COORDINATE = 1e9
+
+
+class Mesh(NamedTuple):
+    """A triangle mesh as the pipeline hands it on (world frame, metres).
+
+    A named tuple, so ``vertices, triangles, colour = mesh`` works as with the bare tuples
+    steps made before.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (n_vertices, 3)
+    triangles : ndarray of int, shape (n_triangles, 3)
+    colour : (float, float, float)
+        RGB in [0, 1].
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    colour: tuple[float, float, float]
 
 
 def _o3d():

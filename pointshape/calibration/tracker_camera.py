@@ -40,6 +40,7 @@ __all__ = [
     "TrackerCameraCalibration",
     "calibrate_tracker_camera",
     "calibration_summary",
+    "inlier_error_vs_n",
     "pixels_of",
     "reprojection_error_vs_n",
     "reprojection_errors",
@@ -320,6 +321,17 @@ class ErrorCurve:
             raise InputError(f"no row for n={n}; the curve has n={self.n.min()}..{self.n.max()}")
         return self.rows()[int(hit[0])]
 
+    def table(self) -> dict[str, dict[str, float | int]]:
+        """The rows at the smallest N, at 25 (or the largest N below it) and at the largest N:
+        ``{"n_min": ..., "n_25": ..., "n_all": ...}`` (the summary of ``result.json``)."""
+        n = [int(v) for v in self.n]
+        k = min(25, n[-1])
+        out = {"n_min": self.at(n[0])}
+        if k in n:
+            out[f"n_{k}"] = self.at(k)
+        out["n_all"] = self.at(n[-1])
+        return out
+
     def to_csv(self) -> str:
         rows = self.rows()
         cols = [c for c in self._COLUMNS if c in rows[0]]
@@ -445,4 +457,59 @@ def reprojection_error_vs_n(
         rotation_deg=None if ref is None else np.asarray(stats["rot"]),
         translation_m=None if ref is None else np.asarray(stats["trans"]),
         evaluate=evaluate,
+    )
+
+
+def inlier_error_vs_n(
+    pairs: Pairs,
+    rig: StereoRig,
+    inliers: np.typing.ArrayLike | None = None,
+    *,
+    n_min: int = 3,
+    n_max: int | None = None,
+    n_repeats: int = 20,
+    evaluate: Literal["all", "held_out"] = "all",
+    reference: np.typing.ArrayLike | None = None,
+    random_state: int | None = 0,
+) -> ErrorCurve:
+    """The error-against-N curve (Fig. 12) of a calibration's inlier pairs: what the
+    ``calibrate tracker-camera`` command and the ``tracker_camera_error_vs_n`` step both run.
+
+    Parameters
+    ----------
+    pairs : Pairs
+        The correspondences; their detected pixels, else the projections of the camera
+        points (:func:`pixels_of`).
+    rig : StereoRig
+    inliers : array-like of bool, shape (n_pairs,), optional
+        The pairs to use (``TrackerCameraCalibration.inlier_mask``); default all.
+    n_min, n_max : int
+        Range of N (``n_max`` default and cap: the number of inliers).
+    n_repeats, evaluate, reference, random_state
+        See :func:`reprojection_error_vs_n`.
+
+    Raises
+    ------
+    InputError
+        ``n_min`` above the number of inliers (or ``n_max``), or a mask of the wrong length.
+    """
+    keep = np.ones(len(pairs), bool) if inliers is None else np.asarray(inliers, dtype=bool)
+    if keep.shape != (len(pairs),):
+        raise InputError(f"Expected an inlier mask of shape ({len(pairs)},), got {keep.shape}")
+    n = int(keep.sum())
+    top = n if n_max is None else min(int(n_max), n)
+    if n_min > top:
+        raise InputError(f"n_min {n_min} > n_max {top} (inlier pairs: {n})")
+    uvl, uvr, _ = pixels_of(pairs, rig)
+    return reprojection_error_vs_n(
+        pairs.tracker[keep],
+        pairs.camera[keep],
+        uvl[keep],
+        uvr[keep],
+        rig,
+        n_values=range(int(n_min), top + 1),
+        n_repeats=n_repeats,
+        evaluate=evaluate,
+        reference=reference,
+        random_state=random_state,
     )

@@ -78,8 +78,7 @@ def tracker_camera(
     from pointshape.calibration.tracker_camera import (
         calibrate_tracker_camera,
         calibration_summary,
-        pixels_of,
-        reprojection_error_vs_n,
+        inlier_error_vs_n,
     )
     from pointshape.errors import ConfigError, DataFormatError, InputError
     from pointshape.io.outdir import atomic_write_json, atomic_write_text, staged_output_dir
@@ -115,25 +114,16 @@ def tracker_camera(
         summary["skipped"] = skipped
     curve = None
     if rig_data is not None:
-        uvl, uvr, _ = pixels_of(data, rig_data)
-        m = cal.inlier_mask
-        curve = reprojection_error_vs_n(
-            data.tracker[m],
-            data.camera[m],
-            uvl[m],
-            uvr[m],
+        curve = inlier_error_vs_n(
+            data,
             rig_data,
+            cal.inlier_mask,
             n_repeats=repeats,
             evaluate=evaluate.value,
             reference=reference,
             random_state=seed,
         )
-        n25 = min(25, int(m.sum()))
-        summary["error_vs_n"] = {
-            "n_min": curve.at(3),
-            f"n_{n25}": curve.at(n25),
-            "n_all": curve.at(int(m.sum())),
-        }
+        summary["error_vs_n"] = curve.table()
     out_dir = out if out is not None else Path("outputs") / "tracker_camera"
     with staged_output_dir(out_dir, [source]) as staging:
         atomic_write_json(staging / "tracker_camera.json", summary)

@@ -6,8 +6,42 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from pointshape.cloud import Mesh
 from pointshape.errors import ConfigError
 from pointshape.frames import FrameGraph
+from pointshape.rig import StereoRig
+
+
+@dataclass
+class StereoState:
+    """What the stereo steps hand on: rig, rectified images, disparity, horopter mask."""
+
+    rig: StereoRig | None = None
+    left: np.ndarray | None = None
+    right: np.ndarray | None = None
+    disparity: np.ndarray | None = None
+    mask: np.ndarray | None = None
+
+
+@dataclass
+class TrackerCameraState:
+    """What the tracker-camera steps hand on: the session's rig and the calibration's inliers.
+
+    Attributes
+    ----------
+    rig : StereoRig or None
+        The rig ``detect_markers`` used.
+    markers : str or None
+        Name of the cloud ``calibrate_tracker_camera`` fitted.
+    inliers : ndarray of bool, shape (n_pairs,), or None
+        Its inlier mask (RANSAC; all True without).
+    """
+
+    rig: StereoRig | None = None
+    markers: str | None = None
+    inliers: np.ndarray | None = None
 
 
 @dataclass
@@ -36,8 +70,14 @@ class RunContext:
         Body of ``result.json``, filled by the steps.
     outputs : list of str
         Files the steps wrote (names relative to ``out_dir``).
-    meshes : dict
+    meshes : dict of str to Mesh
         Triangle meshes made by steps (primitives), drawn by ``render`` and written by exports.
+    stereo : StereoState
+        The stereo steps' images, rig and disparity.
+    tracker_camera : TrackerCameraState
+        The tracker-camera steps' rig and inliers.
+    state : dict
+        Hand-over of an area that has no typed slot yet (add one rather than using this).
     """
 
     base_dir: Path
@@ -50,11 +90,13 @@ class RunContext:
     frames: FrameGraph = field(default_factory=FrameGraph)
     result: dict[str, Any] = field(default_factory=dict)
     outputs: list[str] = field(default_factory=list)
-    #: Named triangle meshes for renders and exports:
-    #: ``name -> (vertices (n, 3), triangles (m, 3), rgb)``.
-    meshes: dict[str, tuple[Any, Any, tuple[float, float, float]]] = field(default_factory=dict)
+    #: Named triangle meshes for renders and exports (a bare ``(vertices, triangles, rgb)``
+    #: tuple unpacks the same; :meth:`mesh_items` returns :class:`Mesh` objects).
+    meshes: dict[str, Mesh] = field(default_factory=dict)
     inputs: list[Path] = field(default_factory=list)
-    #: State of an area that is not a cloud or mesh (e.g. the stereo images), keyed by area.
+    stereo: StereoState = field(default_factory=StereoState)
+    tracker_camera: TrackerCameraState = field(default_factory=TrackerCameraState)
+    #: Hand-over of an area without a typed slot yet, keyed by area.
     state: dict[str, Any] = field(default_factory=dict)
     #: Label of the step now running (set by the runner, used in messages).
     step: str = ""
@@ -85,6 +127,14 @@ class RunContext:
         """Store a cloud for later steps."""
         self.clouds[name] = pcd
         self.cloud_frames[name] = frame
+
+    def put_mesh(self, name: str, mesh: Mesh) -> None:
+        """Store a mesh for renders and exports."""
+        self.meshes[name] = Mesh(*mesh)
+
+    def mesh_items(self) -> list[tuple[str, Mesh]]:
+        """The meshes so far, as :class:`Mesh` (in the order they were made)."""
+        return [(name, Mesh(*m)) for name, m in self.meshes.items()]
 
     def output(self, filename: str) -> Path:
         """Path of an output file in the run folder; records it in the manifest."""

@@ -16,6 +16,7 @@ from pointshape.calibration.session import load_session, observe_session
 from pointshape.calibration.tracker_camera import (
     calibrate_tracker_camera,
     calibration_summary,
+    inlier_error_vs_n,
     reprojection_error_vs_n,
     reprojection_errors,
     transform_error,
@@ -232,6 +233,35 @@ def test_ransac_drops_wrong_pairs(observed):
     assert summary["outliers"] == [2, 11, 20] and summary["n_inliers"] == N_POSITIONS - 3
     assert summary["reprojection"]["mean_px"] < 1.0
     assert summary["truth"]["rotation_deg"] < MAX_ROTATION_DEG
+
+
+def test_inlier_error_vs_n_uses_the_calibration_inliers(observed):
+    """The command and the step share this: the curve over the inlier pairs only."""
+    session, obs = observed
+    p = obs.pairs
+    mask = np.ones(len(p), bool)
+    mask[[2, 11, 20]] = False
+    curve = inlier_error_vs_n(p, session.rig, mask, n_repeats=3, random_state=0)
+    assert curve.n.tolist() == list(range(3, N_POSITIONS - 3 + 1))
+    same = reprojection_error_vs_n(
+        p.tracker[mask],
+        p.camera[mask],
+        p.uv_left[mask],
+        p.uv_right[mask],
+        session.rig,
+        n_repeats=3,
+        random_state=0,
+    )
+    np.testing.assert_array_equal(curve.mean_px, same.mean_px)
+    table = curve.table()
+    assert list(table) == ["n_min", "n_25", "n_all"]
+    assert table["n_all"]["n"] == N_POSITIONS - 3 and table["n_min"]["n"] == 3
+    short = inlier_error_vs_n(p, session.rig, None, n_max=10, n_repeats=2, random_state=0)
+    assert list(short.table()) == ["n_min", "n_10", "n_all"]
+    with pytest.raises(InputError, match="n_min 40 > n_max 27"):
+        inlier_error_vs_n(p, session.rig, mask, n_min=40)
+    with pytest.raises(InputError, match="inlier mask"):
+        inlier_error_vs_n(p, session.rig, mask[:5])
 
 
 def test_calibrate_bad_input():

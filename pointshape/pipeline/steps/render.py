@@ -68,8 +68,8 @@ def render(ctx: RunContext, p: RenderParams) -> None:
         clouds.append({"points": pts, "colors": colors, "point_size": p.point_size})
     meshes = []
     if p.meshes:
-        for vertices, triangles, rgb in ctx.meshes.values():
-            m = {"vertices": vertices, "triangles": triangles, "color": rgb}
+        for _, mesh in ctx.mesh_items():
+            m = {"vertices": mesh.vertices, "triangles": mesh.triangles, "color": mesh.colour}
             if p.mesh_style == "wireframe":
                 m["style"] = "wireframe"
             else:

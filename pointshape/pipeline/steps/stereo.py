@@ -1,15 +1,14 @@
 """Stereo steps: calibrate, read a pair and its rig, disparity, horopter, cloud, images.
 
-The steps hand images, the rig and the disparity map on through one
-:class:`StereoState` kept on the run context (``RunContext`` has no slot for
-images; see :func:`stereo_state`). Clouds go into ``ctx.clouds`` as usual, and the
-rig's ``camera_left2world`` (and ``tracker2camera``) into ``ctx.frames``.
+The steps hand images, the rig and the disparity map on through the run context's
+typed slot ``ctx.stereo`` (:class:`~pointshape.pipeline.context.StereoState`). Clouds go
+into ``ctx.clouds`` as usual, and the rig's ``camera_left2world`` (and ``tracker2camera``)
+into ``ctx.frames``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,25 +16,14 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from pointshape.errors import ConfigError
-from pointshape.pipeline.context import RunContext
+from pointshape.pipeline.context import RunContext, StereoState
 from pointshape.pipeline.registry import StepParams, register_step
 from pointshape.rig import StereoRig
 
 
-@dataclass
-class StereoState:
-    """What the stereo steps hand on: rig, rectified images, disparity, horopter mask."""
-
-    rig: StereoRig | None = None
-    left: np.ndarray | None = None
-    right: np.ndarray | None = None
-    disparity: np.ndarray | None = None
-    mask: np.ndarray | None = None
-
-
 def stereo_state(ctx: RunContext) -> StereoState:
-    """The run's :class:`StereoState` (made on first use, stored as ``ctx.state["stereo"]``)."""
-    return ctx.state.setdefault("stereo", StereoState())
+    """The run's :class:`~pointshape.pipeline.context.StereoState` (``ctx.stereo``)."""
+    return ctx.stereo
 
 
 def _need(ctx: RunContext, what: str, earlier: str) -> Any:

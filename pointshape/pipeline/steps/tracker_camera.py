@@ -1,11 +1,12 @@
 """Tracker-camera calibration steps (paper V-B): markers -> Arun -> error against N -> overlay.
 
 The steps share their state through the run context: ``detect_markers`` keeps the
-session's rig in ``ctx.state["tracker_camera"]["rig"]`` and puts a
+session's rig in ``ctx.tracker_camera.rig`` and puts a
 cloud (default ``markers``, frame ``camera_left``) of triangulated marker centres
 with the per-point attributes ``tracker`` (n, 3), ``uv_left`` (n, 2),
 ``uv_right`` (n, 2) and ``position`` (row of the session CSV);
-``calibrate_tracker_camera`` adds ``tracker -> camera_left`` to ``ctx.frames``;
+``calibrate_tracker_camera`` adds ``tracker -> camera_left`` to ``ctx.frames`` and keeps its
+inlier mask in ``ctx.tracker_camera`` (the error-against-N curve uses those pairs);
 ``result["tracker_camera"]`` collects the numbers (and the rig file used).
 """
 
@@ -18,8 +19,10 @@ from pydantic import Field
 
 from pointshape.calibration.marker import MarkerDetection, MarkerDetectionFields
 from pointshape.errors import ConfigError
+from pointshape.io.pairs import Pairs
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import StepParams, register_step
+from pointshape.rig import StereoRig
 
 _NAME = r"^[A-Za-z0-9_.-]+$"
 
@@ -28,7 +31,7 @@ def _section(ctx: RunContext) -> dict[str, Any]:
     return ctx.result.setdefault("tracker_camera", {})
 
 
-def _rig(ctx: RunContext, rig: str | None):
+def _rig(ctx: RunContext, rig: str | None) -> StereoRig:
     """The rig a step names, else the one ``detect_markers`` used, else the stereo steps' rig."""
     from pointshape.calibration.rig import load_rig
 
@@ -36,20 +39,17 @@ def _rig(ctx: RunContext, rig: str | None):
         path = ctx.resolve(rig)
         ctx.add_input(path)
         return load_rig(path)
-    used = ctx.state.get("tracker_camera", {}).get("rig")
-    if used is not None:
-        return used
-    stereo = ctx.state.get("stereo")
-    if getattr(stereo, "rig", None) is not None:
-        return stereo.rig
+    if ctx.tracker_camera.rig is not None:
+        return ctx.tracker_camera.rig
+    if ctx.stereo.rig is not None:
+        return ctx.stereo.rig
     raise ConfigError(
         f"step {ctx.step}: no stereo rig; set 'rig:' or run detect_markers (or read_stereo) first"
     )
 
 
-def _pairs(ctx: RunContext, name: str):
+def _pairs(ctx: RunContext, name: str) -> Pairs:
     from pointshape.cloud import attributes_of, points_of
-    from pointshape.io.pairs import Pairs
 
     pcd = ctx.cloud(name)
     attrs = attributes_of(pcd)
@@ -106,7 +106,7 @@ def detect_markers(ctx: RunContext, p: DetectMarkersParams) -> None:
         "camera_left",
     )
     write_pairs_csv(ctx.output(f"{p.pairs_name}.csv"), pairs)
-    ctx.state.setdefault("tracker_camera", {})["rig"] = session.rig
+    ctx.tracker_camera.rig = session.rig
     ctx.add_input(session.rig_path)
     ctx.result.setdefault("n_points", len(pairs))
     sec = _section(ctx)
@@ -154,6 +154,7 @@ def calibrate_tracker_camera_step(ctx: RunContext, p: CalibrateTrackerCameraPara
         random_state=ctx.seed,
     )
     summary = calibration_summary(cal, pairs, rig, rig.tracker2camera)
+    ctx.tracker_camera.markers, ctx.tracker_camera.inliers = p.markers, cal.inlier_mask
     ctx.frames.add("tracker", "camera_left", cal.tracker2camera)
     _section(ctx).update(summary)
     atomic_write_json(ctx.output(f"{p.name}.json"), summary)
@@ -174,26 +175,19 @@ class ErrorVsNParams(StepParams):
 
 @register_step(ErrorVsNParams)
 def tracker_camera_error_vs_n(ctx: RunContext, p: ErrorVsNParams) -> None:
-    from pointshape.calibration.tracker_camera import reprojection_error_vs_n
+    from pointshape.calibration.tracker_camera import inlier_error_vs_n
     from pointshape.io.outdir import atomic_write_json, atomic_write_text
     from pointshape.render.calibration import plot_error_vs_n
 
     pairs = _pairs(ctx, p.markers)
     rig = _rig(ctx, p.rig)
-    sec = _section(ctx)
-    keep = np.ones(len(pairs), bool)
-    keep[[int(i) for i in sec.get("outliers", [])]] = False
-    n = int(keep.sum())
-    n_max = n if p.n_max is None else min(p.n_max, n)
-    if p.n_min > n_max:
-        raise ConfigError(f"step {ctx.step}: n_min {p.n_min} > n_max {n_max} (inlier pairs: {n})")
-    curve = reprojection_error_vs_n(
-        pairs.tracker[keep],
-        pairs.camera[keep],
-        pairs.uv_left[keep],
-        pairs.uv_right[keep],
+    state = ctx.tracker_camera
+    curve = inlier_error_vs_n(
+        pairs,
         rig,
-        n_values=range(p.n_min, n_max + 1),
+        state.inliers if state.markers == p.markers else None,
+        n_min=p.n_min,
+        n_max=p.n_max,
         n_repeats=p.repeats,
         evaluate=p.evaluate,
         reference=rig.tracker2camera,
@@ -202,10 +196,7 @@ def tracker_camera_error_vs_n(ctx: RunContext, p: ErrorVsNParams) -> None:
     atomic_write_text(ctx.output(f"{p.name}.csv"), curve.to_csv())
     atomic_write_json(ctx.output(f"{p.name}.json"), curve.to_json())
     plot_error_vs_n(curve, ctx.output(f"{p.name}.png"))
-    table = {"n_min": curve.at(int(curve.n[0])), "n_all": curve.at(int(curve.n[-1]))}
-    if 25 in curve.n:
-        table["n_25"] = curve.at(25)
-    sec["error_vs_n"] = table
+    _section(ctx)["error_vs_n"] = curve.table()
 
 
 class FingertipOverlayParams(StepParams):
