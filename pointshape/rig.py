@@ -577,4 +577,4 @@ def as_rig(rig: StereoRig | Mapping[str, Any], source: str = "rig") -> StereoRig
     try:
         return StereoRig(image_size=size, **arrays, **extra)
     except InputError as exc:
-        raise InputError(f"{source}: {exc}") from None
+        raise exc.add_context(key=source) from None

@@ -250,7 +250,7 @@ def observe_session(
             raise
         except InputError as exc:
             if on_missing == "raise":
-                raise InputError(f"{session.csv_path}:{session.lines[i]}: {exc}") from None
+                raise exc.add_context(path=session.csv_path, line=int(session.lines[i])) from None
             skipped.append({"index": i, "line": int(session.lines[i]), "reason": str(exc)})
             continue
         keep.append(i)

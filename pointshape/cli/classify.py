@@ -98,10 +98,8 @@ def _classify_one(clf, path: Path) -> dict:
         cov = np.cov(pts.T, bias=True)
         distances = {k: round(m.distance, 4) for k, m in match_all(cov).items()}
     except PointshapeError as exc:
-        reason = str(exc)
-        prefix = f"{path}: "
-        if reason.startswith(prefix):
-            reason = reason[len(prefix) :]
+        # the row names the file: the reason leaves it out (but keeps a line number)
+        reason = exc.format(path=exc.path != str(path))
         return {"file": str(path), "label": CANNOT_CLASSIFY, "posterior": None, "reason": reason}
     return {
         "file": str(path),

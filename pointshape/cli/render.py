@@ -59,7 +59,7 @@ def render(
     try:
         colors = colors_for(how, pts, attrs)
     except InputError as exc:
-        raise InputError(f"{cloud}: {exc}") from None
+        raise exc.add_context(path=cloud) from None
     render_scene(
         out,
         clouds=[{"points": pts, "colors": colors, "point_size": point_size}],

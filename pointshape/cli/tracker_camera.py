@@ -80,7 +80,7 @@ def tracker_camera(
         calibration_summary,
         inlier_error_vs_n,
     )
-    from pointshape.errors import ConfigError, DataFormatError, InputError
+    from pointshape.errors import ConfigError, InputError
     from pointshape.io.outdir import atomic_write_json, atomic_write_text, staged_output_dir
     from pointshape.io.pairs import read_pairs_csv, write_pairs_csv
     from pointshape.render.calibration import plot_error_vs_n
@@ -107,7 +107,7 @@ def tracker_camera(
             data.tracker, data.camera, ransac_threshold_m=threshold_m, random_state=seed
         )
     except InputError as exc:
-        raise DataFormatError(str(exc), path=source) from None
+        raise exc.add_context(path=source) from None
     summary = calibration_summary(cal, data, rig_data, reference)
     summary["source"] = str(source)
     if skipped:

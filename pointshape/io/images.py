@@ -150,7 +150,7 @@ def write_image(path: str | Path, image: np.ndarray) -> Path:
     try:
         data = encode_image(image, suffix)
     except InputError as exc:  # pragma: no cover - OpenCV fails only on absurd input
-        raise InputError(f"{path}: {exc}") from None
+        raise exc.add_context(path=path) from None
     return atomic_write_bytes(path, data)
 
 

@@ -190,7 +190,7 @@ def read_pairs_csv(path: str | Path) -> Pairs:
         try:
             check_spread(pts, None, f"{name} points")
         except InputError as exc:
-            raise DataFormatError(str(exc), path=path) from None
+            raise DataFormatError.from_error(exc, path=path) from None
     return Pairs(tracker, camera, uv_left, uv_right, np.asarray(lines), path)
 
 

@@ -194,7 +194,7 @@ class RigConfig(BaseModel):
                     **extra,
                 )
         except InputError as exc:
-            raise ConfigError(f"{source}: {exc}") from None
+            raise ConfigError.from_error(exc, path=source) from None
         rig = rig.with_vergence(self.vergence_deg)
         if self.fixation_distance_m is not None:
             rig = replace(rig, fixation_distance_m=self.fixation_distance_m)
