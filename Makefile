@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 DEBS   := libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libegl1 libgl1 libgomp1
-# Set OPEN3D_EXTRA=cuda to install the CUDA `open3d` build instead of `open3d-cpu`.
+# Set OPEN3D_EXTRA=cuda to install the full `open3d` build (CUDA) instead of `open3d-cpu`.
 OPEN3D_EXTRA ?= cpu
 STAMP  := $(VENV)/.installed-$(OPEN3D_EXTRA)
 
@@ -40,7 +40,13 @@ system-deps:
 	  fi; \
 	fi
 
-# The two Open3D builds share one import folder: switching removes both, then installs one.
+# Open3D comes in two builds with one import folder: `open3d` (the package's dependency, what a
+# plain `pip install pointshape` gets; OPEN3D_EXTRA=cuda) and the lighter `open3d-cpu`
+# (OPEN3D_EXTRA=cpu, the default). For cpu the requirements are installed with open3d replaced
+# by open3d-cpu (same version range, read from pyproject.toml), then the package itself with
+# --no-deps, so pip never pulls the other build in. Switching removes both builds first; the
+# last line fails, saying so, if the environment ends up with both anyway.
+REQS   := $(VENV)/requirements-$(OPEN3D_EXTRA).txt
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
@@ -48,7 +54,15 @@ $(STAMP): pyproject.toml
 	  echo "switching the Open3D build to '$(OPEN3D_EXTRA)'"; \
 	  $(PY) -m pip uninstall -q -y open3d open3d-cpu; rm -f $(VENV)/.installed-*; \
 	fi
-	$(PY) -m pip install -q -e ".[$(OPEN3D_EXTRA),dev]"
+	@case "$(OPEN3D_EXTRA)" in cpu|cuda) ;; *) echo "OPEN3D_EXTRA must be cpu or cuda"; exit 1;; esac
+	$(PY) -c 'import re, sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
+	  cpu = sys.argv[1] == "cpu"; \
+	  reqs = p["dependencies"] + p["optional-dependencies"]["dev"]; \
+	  print("\n".join(re.sub(r"^open3d(?=[<>=!~ ;]|$$)", "open3d-cpu", r) if cpu else r for r in reqs))' \
+	  $(OPEN3D_EXTRA) > $(REQS)
+	$(PY) -m pip install -q -r $(REQS)
+	$(PY) -m pip install -q --no-deps -e .
+	$(PY) -c 'import sys, pointshape; sys.exit(pointshape.check_open3d_builds())'
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 

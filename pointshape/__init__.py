@@ -43,6 +43,52 @@ _LAZY = {
 __all__ = sorted(_LAZY)
 
 
+#: The two Open3D builds: one import folder (``open3d``), two distribution names.
+OPEN3D_BUILDS = ("open3d", "open3d-cpu")
+
+
+def check_open3d_builds(warn: bool = False) -> int:
+    """0 if at most one Open3D build is installed; else say so (on stderr, or as a warning
+    with ``warn=True``) and return 1.
+
+    ``open3d`` and ``open3d-cpu`` install into the same ``open3d`` folder: with both, the
+    files of one overwrite the other's and uninstalling either breaks the other.
+    """
+    import importlib.util
+    from pathlib import Path
+
+    # cheap (no import of open3d, no metadata scan): the dist-info folders beside the
+    # package folder, where pip puts them
+    spec = importlib.util.find_spec("open3d")
+    if spec is None or not spec.submodule_search_locations:
+        return 0
+    site = Path(next(iter(spec.submodule_search_locations))).parent
+    found = [
+        d.name.removesuffix(".dist-info")
+        for pattern in ("open3d-*.dist-info", "open3d_cpu-*.dist-info")
+        for d in sorted(site.glob(pattern))
+    ]
+    if len(found) < 2:
+        return 0
+    message = (
+        f"both Open3D builds are installed ({', '.join(found)}); they share one import "
+        "folder, so keep exactly one: pip uninstall -y open3d open3d-cpu, then "
+        "pip install open3d-cpu (or open3d)"
+    )
+    if warn:
+        import warnings
+
+        warnings.warn(message, RuntimeWarning, stacklevel=2)
+    else:
+        import sys
+
+        print(f"error: {message}", file=sys.stderr)
+    return 1
+
+
+check_open3d_builds(warn=True)
+
+
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)

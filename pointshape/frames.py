@@ -101,6 +101,35 @@ def euler_zyx_from_matrix(R: np.typing.ArrayLike) -> np.ndarray:
     return Rotation.from_matrix(check_matrix(R)).as_euler("ZYX")
 
 
+def split_transform_name(name: str) -> tuple[str, str]:
+    """``"A2B"`` -> ``("A", "B")``.
+
+    A frame name may hold the digit 2 (``station2``) but does not start with a digit, so the
+    separator is the ``2`` followed by a non-digit: ``"station22world"`` is ``station2`` to
+    ``world``, not ``station`` to ``2world``.
+
+    Raises
+    ------
+    ConfigError
+        No such ``2``, an empty side, or more than one way to read the name
+        (``"a2b2c"``: use :meth:`FrameGraph.add` with the two names).
+    """
+    splits = [
+        (name[:i], name[i + 1 :])
+        for i, c in enumerate(name)
+        if c == "2" and 0 < i < len(name) - 1 and not name[i + 1].isdigit()
+    ]
+    if not splits:
+        raise ConfigError(f"transform name {name!r} is not of the form 'A2B'")
+    if len(splits) > 1:
+        ways = ", ".join(f"{a!r} to {b!r}" for a, b in splits)
+        raise ConfigError(
+            f"transform name {name!r} can be read as {ways}; add it with "
+            "FrameGraph.add(src, dst, A2B)"
+        )
+    return splits[0]
+
+
 class FrameGraph:
     """The transforms of one session; looks up any ``A2B`` by chaining edges.
 
@@ -113,9 +142,7 @@ class FrameGraph:
     def __init__(self, transforms: Mapping[str, np.typing.ArrayLike] | None = None) -> None:
         self._edges: dict[str, dict[str, np.ndarray]] = {}
         for name, A2B in (transforms or {}).items():
-            src, sep, dst = name.partition("2")
-            if not sep or not src or not dst:
-                raise ConfigError(f"transform name {name!r} is not of the form 'A2B'")
+            src, dst = split_transform_name(name)
             self.add(src, dst, A2B)
 
     def add(self, src: str, dst: str, A2B: np.typing.ArrayLike) -> None:

@@ -8,6 +8,7 @@ from pointshape.frames import (
     euler_zyx_from_matrix,
     invert_transform,
     matrix_from_euler_zyx,
+    split_transform_name,
     transform_from,
     transform_points,
 )
@@ -66,3 +67,27 @@ def test_frame_graph_chains_and_inverts():
         g.get("tracker", "camera_right")
     with pytest.raises(ConfigError, match="not of the form"):
         FrameGraph({"trackerworld": np.eye(4)})
+
+
+@pytest.mark.parametrize(
+    ("name", "frames"),
+    [
+        ("tracker2world", ("tracker", "world")),
+        ("station22world", ("station2", "world")),
+        ("station12camera_left", ("station1", "camera_left")),
+        ("camera_left2camera_right", ("camera_left", "camera_right")),
+    ],
+)
+def test_transform_names_split_at_the_2_before_a_frame_name(name, frames):
+    assert split_transform_name(name) == frames
+    g = FrameGraph({name: np.eye(4)})
+    assert g.frames == sorted(frames)
+
+
+@pytest.mark.parametrize(
+    ("name", "match"),
+    [("trackerworld", "not of the form"), ("2world", "not of the form"), ("a2b2c", "can be read")],
+)
+def test_bad_transform_names(name, match):
+    with pytest.raises(ConfigError, match=match):
+        split_transform_name(name)

@@ -10,6 +10,7 @@ Public API (re-exported here)::
 """
 
 from pointshape.primitives.classifier import (
+    DEFAULT_FEATURES,
     ShapeClassifier,
     default_model_path,
 )
@@ -30,6 +31,7 @@ from pointshape.primitives.matching import (
 )
 
 __all__ = [
+    "DEFAULT_FEATURES",
     "FEATURE_NAMES",
     "MIN_POINTS",
     "SHAPES",

@@ -69,8 +69,14 @@ BLOCKS: dict[str, tuple[tuple[int, ...], ...]] = {
 
 BinSpacing = Literal["sqrt", "linear"]
 
+#: The classifier's default feature set, everywhere in the package (the class, its shipped
+#: models, :func:`pointshape.sim.training.train_classifier`, and whole-shape retrieval):
+#: ``"extended"`` (99.5 % or more over the paper's 3000 trials, against the paper features'
+#: 97 %, whose sphere-like cylinders near h / (2 r) = 1.22 it tells apart).
+DEFAULT_FEATURES: FeatureKind = "extended"
 
-def default_model_path(features: FeatureKind = "paper") -> Path:
+
+def default_model_path(features: FeatureKind = DEFAULT_FEATURES) -> Path:
     """Path of the shipped trained model for a feature kind."""
     check_kind(features)
     return DATA_DIR / f"shape_classifier_{features}.npz"
@@ -107,8 +113,10 @@ class ShapeClassifier:
 
     Parameters
     ----------
-    features : {"paper", "extended"}
-        Feature set (:func:`~pointshape.primitives.features.eigen_features`).
+    features : {"extended", "paper"}
+        Feature set (:func:`~pointshape.primitives.features.eigen_features`);
+        :data:`DEFAULT_FEATURES` (``"extended"``, the one whole-shape retrieval uses) by
+        default, ``"paper"`` for the paper's two eigenvalue ratios.
     bins : int
         Bins per histogram axis (the paper: 100).
     bin_spacing : {"sqrt", "linear"}
@@ -157,7 +165,7 @@ class ShapeClassifier:
 
     def __init__(
         self,
-        features: FeatureKind = "paper",
+        features: FeatureKind = DEFAULT_FEATURES,
         *,
         bins: int = 100,
         bin_spacing: BinSpacing = "sqrt",
@@ -510,7 +518,7 @@ class ShapeClassifier:
         return clf
 
     @classmethod
-    def load_default(cls, features: FeatureKind = "paper") -> ShapeClassifier:
+    def load_default(cls, features: FeatureKind = DEFAULT_FEATURES) -> ShapeClassifier:
         """The shipped model trained on 20,000 synthetic shapes (cached after the first call)."""
         return _load_default_cached(check_kind(features))
 

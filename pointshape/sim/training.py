@@ -41,7 +41,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pointshape.errors import InputError
-from pointshape.primitives.classifier import ShapeClassifier
+from pointshape.primitives.classifier import DEFAULT_FEATURES, ShapeClassifier
 from pointshape.primitives.features import (
     SHAPE_CLASSES,
     FeatureKind,
@@ -515,7 +515,7 @@ def training_protocol(clf: ShapeClassifier) -> ShapeProtocol:
 
 
 def train_classifier(
-    features: FeatureKind = "paper",
+    features: FeatureKind = DEFAULT_FEATURES,
     *,
     n_shapes: int = 20000,
     protocol: ShapeProtocol | dict | None = None,
@@ -553,7 +553,7 @@ def train_classifier(
 
 
 def synthetic_features(
-    shapes: RandomShapes, features: FeatureKind = "paper"
+    shapes: RandomShapes, features: FeatureKind = DEFAULT_FEATURES
 ) -> tuple[np.ndarray, np.ndarray]:
     """Features and labels of a :class:`~pointshape.sim.training.RandomShapes` set, fast.
 

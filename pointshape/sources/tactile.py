@@ -9,6 +9,7 @@ has the offset ``[0, 0, d]`` in its own frame (shared convention with ``pointsha
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from pointshape.cloud import check_points, to_cloud
 from pointshape.errors import InputError
@@ -93,8 +94,11 @@ def recording_to_cloud(
     pcd : open3d.t.geometry.PointCloud
         One point per sample, with attributes ``station`` (int32, (n, 1)), ``time``
         (float64 seconds, (n, 1)), ``frame`` (int32, (n, 1)) and ``orientation``
-        (float64, (n, 3)): the sensor's Polhemus Euler angles azimuth, elevation, roll in
-        degrees **in the tracker frame** (not rotated into the world frame).
+        (float64, (n, 3)): the sensor's orientation **in the world frame**, like the
+        positions, as z-y'-x'' Euler angles (azimuth, elevation, roll) in degrees:
+        ``matrix_from_euler_zyx(orientation, degrees=True)`` maps sensor axes to world axes
+        (``tracker2world``'s rotation times the recorded sensor-to-tracker rotation). With
+        no rotation in ``tracker2world`` they are the recorded angles unchanged.
     """
     T = np.eye(4) if tracker2world is None else check_transform(tracker2world)
     position = check_points(recording.position, min_points=0, name="recording positions")
@@ -102,10 +106,14 @@ def recording_to_cloud(
         position = contact_points(position, recording.euler_deg, sensor_offset_m)
     world = transform_points(T, position)
     n = world.shape[0]
+    euler = np.asarray(recording.euler_deg, dtype=np.float64).reshape(n, 3)
+    if n and not np.array_equal(T[:3, :3], np.eye(3)):
+        sensor2world = T[:3, :3] @ matrix_from_euler_zyx(euler, degrees=True).reshape(n, 3, 3)
+        euler = np.degrees(Rotation.from_matrix(sensor2world).as_euler("ZYX"))
     return to_cloud(
         world,
         station=np.asarray(recording.station, dtype=np.int32).reshape(n, 1),
         time=np.asarray(recording.time, dtype=np.float64).reshape(n, 1),
         frame=np.asarray(recording.frame, dtype=np.int32).reshape(n, 1),
-        orientation=np.asarray(recording.euler_deg, dtype=np.float64).reshape(n, 3),
+        orientation=euler,
     )

@@ -336,3 +336,16 @@ def test_cli_train_and_use_model(tmp_path, capsys):
     # a model of the other kind is refused with the fix in the message
     assert main(["evaluate", "classifier", "--model", str(out), "--trials", "30"]) == 2
     assert "--features extended" in capsys.readouterr().err
+
+
+def test_one_default_feature_set():
+    """The class, its shipped model and the training share one default: "extended"."""
+    import inspect
+
+    from pointshape.primitives import DEFAULT_FEATURES
+
+    assert DEFAULT_FEATURES == "extended"
+    assert ShapeClassifier().features == DEFAULT_FEATURES
+    assert ShapeClassifier.load_default().features == DEFAULT_FEATURES
+    assert default_model_path().name == "shape_classifier_extended.npz"
+    assert inspect.signature(train_classifier).parameters["features"].default == DEFAULT_FEATURES

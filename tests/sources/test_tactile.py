@@ -107,6 +107,22 @@ def test_recording_to_cloud_transform_and_offset():
     np.testing.assert_allclose(points_of(pcd)[:, 0], -contact[:, 1] + 0.5, atol=TOL)
 
 
+def test_recording_to_cloud_orientations_are_in_the_world_frame():
+    """Orientations are rotated into the world frame with the positions (issue 9)."""
+    rec = recording()
+    T = np.eye(4)
+    T[:3, :3] = matrix_from_euler_zyx([90.0, 20.0, -10.0], degrees=True)
+    T[:3, 3] = [0.5, 0.0, -0.2]
+    d = np.array([0.0, 0.0, 0.006])
+    pcd = recording_to_cloud(rec, T, d)
+    world_R = matrix_from_euler_zyx(attributes_of(pcd)["orientation"], degrees=True)
+    expect_R = T[:3, :3] @ matrix_from_euler_zyx(rec.euler_deg, degrees=True)
+    np.testing.assert_allclose(world_R, expect_R, atol=1e-12)
+    # the world-frame orientation carries the offset from the world-frame sensor position
+    sensor_world = rec.position @ T[:3, :3].T + T[:3, 3]
+    np.testing.assert_allclose(sensor_world + world_R @ d, points_of(pcd), atol=TOL)
+
+
 def test_recording_to_cloud_bad_transform():
     with pytest.raises(InputError, match="shape"):
         recording_to_cloud(recording(), np.eye(3))
