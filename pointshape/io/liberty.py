@@ -1,5 +1,9 @@
 """Polhemus Liberty tracker files, ASCII and binary (``F1``), read and write.
 
+Why one file of ~950 lines: one device format in its two encodings, sharing one output-list
+layout table, one recording builder and the writers the readers are tested against; split
+it by encoding only if a third one comes.
+
 ASCII, default output list ``O*,2,4,1``: per station per frame one line
 ``<station><flag> x y z azimuth elevation roll`` terminated by CR LF, positions in
 inches (``U0``, the device default) or centimetres (``U1``), Euler angles in degrees.

@@ -1,5 +1,9 @@
 """Grasp exploration: two fingertips trace an object by contour following.
 
+Why one file of ~980 lines: one simulation; the strokes for each primitive type share the
+pinch model, the track type and the speed profile, and the driver below strings them
+together.
+
 The thumb (station 1) and the index (station 2) pinch the object roughly
 antipodally and sweep along and around each primitive in turn:
 

@@ -1,5 +1,8 @@
 """Simulated objects: compositions of surface primitives, loaded from YAML.
 
+Why one file of ~910 lines: each primitive sits beside the YAML schema class that builds it,
+so a new primitive is one edit in one place.
+
 An object file (``configs/objects/*.yaml``) gives its primitives in the object's
 own frame and a pose (position + intrinsic z-y'-x'' Euler angles) that places
 the object in the world frame. **Every length in an object file is in metres**

@@ -1,5 +1,9 @@
 """Stereo simulator: a calibrated virtual stereo head rendering textured scenes with truth.
 
+Why one file of ~1,050 lines: the scene config, its meshes and the two sessions it renders
+share :class:`SceneConfig`; the object drawing here is being extended on another branch, so
+the split (scene config and meshes into modules of their own) waits for that merge.
+
 A rig like the paper's robotic head (two 640x480 Guppy-like cameras, 10 cm apart,
 vergence) renders, through :mod:`pointshape.render` (Open3D's offscreen renderer):
 
