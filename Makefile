@@ -48,13 +48,13 @@ system-deps:
 # last line fails, saying so, if the environment ends up with both anyway.
 REQS   := $(VENV)/requirements-$(OPEN3D_EXTRA).txt
 $(STAMP): pyproject.toml
+	@case "$(OPEN3D_EXTRA)" in cpu|cuda) ;; *) echo "OPEN3D_EXTRA must be cpu or cuda"; exit 1;; esac
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	@if ls $(VENV)/.installed-* >/dev/null 2>&1 && [ ! -e $(STAMP) ]; then \
 	  echo "switching the Open3D build to '$(OPEN3D_EXTRA)'"; \
 	  $(PY) -m pip uninstall -q -y open3d open3d-cpu; rm -f $(VENV)/.installed-*; \
 	fi
-	@case "$(OPEN3D_EXTRA)" in cpu|cuda) ;; *) echo "OPEN3D_EXTRA must be cpu or cuda"; exit 1;; esac
 	$(PY) -c 'import re, sys, tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
 	  cpu = sys.argv[1] == "cpu"; \
 	  reqs = p["dependencies"] + p["optional-dependencies"]["dev"]; \
