@@ -64,7 +64,7 @@ def render(ctx: RunContext, p: RenderParams) -> None:
         try:
             colors = colors_for(how, pts, attributes_of(pcd))
         except InputError as exc:
-            raise ConfigError(f"step {ctx.step}: cloud {name!r}: {exc}") from None
+            raise ConfigError.from_error(exc, key=f"step {ctx.step}: cloud {name!r}") from None
         clouds.append({"points": pts, "colors": colors, "point_size": p.point_size})
     meshes = []
     if p.meshes:
@@ -91,9 +91,9 @@ def render(ctx: RunContext, p: RenderParams) -> None:
     try:
         render_scenes(scenes)
     except InputError as exc:
-        raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
+        raise exc.add_context(key=f"step {ctx.step}: cloud {p.cloud!r}") from None
     except RenderError as exc:
-        raise RenderError(f"step {ctx.step}: {exc}") from None
+        raise exc.add_context(key=f"step {ctx.step}") from None
     for f, v in zip(files, p.views, strict=True):
         ctx.result.setdefault("renders", []).append(
             {
