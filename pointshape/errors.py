@@ -159,9 +159,9 @@ class PointshapeError(Exception):
 
     def __reduce__(self):
         # keep the fields across pickling (process pools, Dask workers)
-        return (_rebuild, (type(self), self.__getstate_fields__()))
+        return (_rebuild, (type(self), self._pickle_fields()))
 
-    def __getstate_fields__(self) -> dict[str, Any]:
+    def _pickle_fields(self) -> dict[str, Any]:
         return self.fields()
 
 
@@ -197,7 +197,7 @@ class ConfigError(PointshapeError, ValueError):
         self.problems = [problems] if isinstance(problems, str) else [str(p) for p in problems]
         super().__init__("\n".join(self.problems), **fields)
 
-    def __getstate_fields__(self) -> dict[str, Any]:
+    def _pickle_fields(self) -> dict[str, Any]:
         out = self.fields()
         out.pop("message")
         out["problems"] = list(self.problems)
