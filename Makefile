@@ -3,16 +3,18 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 DEBS   := libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libegl1 libgl1 libgomp1
+# Headless Chromium and its WebDriver: the browser tests of the HTML reports.
+TEST_DEBS := chromium chromium-driver
 # Set OPEN3D_EXTRA=cuda to install the CUDA `open3d` build instead of `open3d-cpu`.
 OPEN3D_EXTRA ?= cpu
 STAMP  := $(VENV)/.installed-$(OPEN3D_EXTRA)
 
-.PHONY: run test bench lint system-deps setup clean
+.PHONY: run test bench lint system-deps test-deps debs setup clean
 
 run: setup
 	$(VENV)/bin/pointshape run pipelines/wine_bottle.yaml --out outputs/wine_bottle
 
-test: setup
+test: setup test-deps
 	$(PY) -m pytest -q
 
 bench: setup
@@ -26,7 +28,15 @@ setup: system-deps $(STAMP)
 
 # Debian libraries that Open3D needs (it imports libusb; renders through Vulkan/lavapipe).
 system-deps:
-	@missing=""; for p in $(DEBS); do \
+	@$(MAKE) --no-print-directory debs DEB_LIST="$(DEBS)" WHAT="Open3D needs"
+
+# What `make test` needs beside them: Chromium opens the HTML reports.
+test-deps:
+	@$(MAKE) --no-print-directory debs DEB_LIST="$(TEST_DEBS)" WHAT="The browser tests need"
+
+# Install the Debian packages of DEB_LIST that are missing (as root), or say how to.
+debs:
+	@missing=""; for p in $(DEB_LIST); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
 	done; \
 	if [ -n "$$missing" ]; then \
@@ -34,7 +44,7 @@ system-deps:
 	    echo "installing Debian packages:$$missing"; \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
 	  else \
-	    echo "Open3D needs Debian packages that are missing. Run:"; \
+	    echo "$(WHAT) Debian packages that are missing. Run:"; \
 	    echo "  sudo apt-get install -y$$missing"; \
 	    echo "then run make again."; exit 1; \
 	  fi; \

@@ -16,6 +16,7 @@ from pointshape.io.outdir import atomic_write_json, staged_output_dir
 from pointshape.pipeline.config import Pipeline, step_label
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import steps
+from pointshape.render.report import REPORT_FILES, write_run_report
 
 _PACKAGES = (
     "pointshape",
@@ -64,6 +65,16 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+def pipeline_config(pipeline: Pipeline) -> dict[str, Any]:
+    """The resolved configuration of a run, as ``manifest.json["config"]`` stores it."""
+    return {
+        "name": pipeline.name,
+        "input": pipeline.input,
+        "seed": pipeline.seed,
+        "steps": [s.model_dump(mode="json") for s in pipeline.steps],
+    }
+
+
 def run_pipeline(
     pipeline: Pipeline,
     out_dir: str | Path,
@@ -100,19 +111,14 @@ def run_pipeline(
             t0 = time.perf_counter()
             registry[params.op][1](ctx, params)
             timings[label] = round(time.perf_counter() - t0, 6)
-        ctx.outputs[:0] = ["result.json", "manifest.json"]
+        ctx.outputs[:0] = ["result.json", "manifest.json", *REPORT_FILES]
         atomic_write_json(staging / "result.json", ctx.result)
         manifest = {
             "pipeline": str(pipeline.source.resolve()),
             "name": pipeline.name,
             "command": argv if argv is not None else sys.argv,
             "started_utc": started.isoformat(timespec="seconds"),
-            "config": {
-                "name": pipeline.name,
-                "input": pipeline.input,
-                "seed": pipeline.seed,
-                "steps": [s.model_dump(mode="json") for s in pipeline.steps],
-            },
+            "config": pipeline_config(pipeline),
             "resolved_input": None if inp is None else str(inp),
             "units_override": units,
             "inputs_sha256": _checksums(ctx.inputs),
@@ -122,4 +128,5 @@ def run_pipeline(
             "outputs": ctx.outputs,
         }
         atomic_write_json(staging / "manifest.json", manifest)
+        write_run_report(staging, ctx.result, manifest, clouds=ctx.clouds, meshes=ctx.meshes)
     return RunReport(out_dir=Path(out_dir).resolve(), result=ctx.result, step_seconds=timings)
