@@ -129,7 +129,9 @@ class BatchResult:
 
 def run_command(pipeline: Path, session: Session, run_dir: Path, task_args: dict) -> list[str]:
     """The ``pointshape run`` command line that writes the same run folder alone."""
-    argv = [sys.argv[0] if sys.argv and sys.argv[0] else "pointshape", "run", str(pipeline)]
+    # The console script as this process was started (pointshape batch), else its name.
+    prog = sys.argv[0] if sys.argv and Path(sys.argv[0]).name == "pointshape" else "pointshape"
+    argv = [prog, "run", str(pipeline)]
     argv += ["--input", str(session.input), "--out", str(run_dir)]
     if task_args.get("units"):
         argv += ["--units", task_args["units"]]
@@ -211,7 +213,7 @@ def _start_client(workers: int | None, scheduler: str | None):
     dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES})
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            return Client(scheduler, timeout="5s"), None
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     n = workers or os.cpu_count() or 1

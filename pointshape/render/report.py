@@ -249,8 +249,14 @@ def _fusion_section(fusion: Mapping[str, Any]) -> str:
             text = ", ".join(f"{k} {_fmt(v)}" for k, v in value.items())
         else:
             text = _fmt(value)
-        rows.append([_e(key), _e(text)])
+        timing = key == "seconds" or key.endswith("_seconds")
+        rows.append([_e(key), _timing(text) if timing else _e(text)])
     return "<h2>Fusion</h2>\n" + _table(["key", "value"], rows)
+
+
+def _timing(text: Any) -> str:
+    # Timings differ from run to run; marked so that two pages can be compared without them.
+    return f'<span class="timing">{_e(text)}</span>'
 
 
 def _manifest_section(manifest: Mapping[str, Any]) -> str:
@@ -258,14 +264,14 @@ def _manifest_section(manifest: Mapping[str, Any]) -> str:
     rows = [
         ["pipeline", f"<code>{_e(manifest.get('pipeline', ''))}</code>"],
         ["command", f"<code>{_e(' '.join(map(str, manifest.get('command') or [])))}</code>"],
-        ["started (UTC)", _e(manifest.get("started_utc", ""))],
+        ["started (UTC)", _timing(manifest.get("started_utc", ""))],
         ["input", f"<code>{_e(manifest.get('resolved_input') or '')}</code>"],
         ["units override", _e(manifest.get("units_override") or "")],
-        ["total seconds", _e(_fmt(manifest.get("total_seconds")))],
+        ["total seconds", _timing(_fmt(manifest.get("total_seconds")))],
         ["versions", _e(", ".join(f"{k} {v}" for k, v in versions.items()))],
     ]
     steps = manifest.get("step_seconds") or {}
-    step_rows = [[_e(k), (f"{v:.3f}", v)] for k, v in steps.items()]
+    step_rows = [[_e(k), _timing(f"{v:.3f}")] for k, v in steps.items()]
     sums = manifest.get("inputs_sha256") or {}
     sum_rows = [[f"<code>{_e(k)}</code>", f"<code>{_e(v[:16])}</code>"] for k, v in sums.items()]
     return (
