@@ -110,6 +110,10 @@ class BatchResult:
     wall_seconds: float
     n_workers: int
     dashboard: str | None = None
+    #: Seconds to get the cluster ready (start or connect, warm the workers up).
+    startup_seconds: float = 0.0
+    #: Seconds from the first session sent to the last one back.
+    run_seconds: float = 0.0
     files: list[Path] = field(default_factory=list)
 
     @property
@@ -192,6 +196,16 @@ def remove_partial_folders(out_dir: Path) -> list[Path]:
             shutil.rmtree(path, ignore_errors=True)
             removed.append(path)
     return removed
+
+
+def _warm_up() -> bool:
+    """Import what every session needs, once per worker, before the sessions are timed."""
+    import open3d  # noqa: F401
+
+    from pointshape.pipeline.registry import steps
+
+    steps()
+    return True
 
 
 def _dashboard_link(client) -> str | None:
@@ -298,12 +312,16 @@ def run_batch(
             rows[s.name] = session_row(s, outcomes[s.name], out_dir)
     dashboard = None
     n_workers = 0
+    startup = run_seconds = 0.0
     if todo:
         client, cluster = _start_client(workers, scheduler)
         try:
             from distributed import as_completed
 
+            client.run(_warm_up)
             n_workers = len(client.scheduler_info().get("workers", {})) or (workers or 0)
+            t_submit = time.perf_counter()
+            startup = t_submit - t_start
             dashboard = _dashboard_link(client)
             if progress is not None:
                 progress.start(len(sessions), len(sessions) - len(todo), dashboard)
@@ -331,6 +349,7 @@ def run_batch(
                 rows[s.name] = session_row(s, outcomes[s.name], out_dir)
                 if progress is not None:
                     progress.update(rows[s.name])
+            run_seconds = time.perf_counter() - t_submit
         finally:
             client.close()
             if cluster is not None:
@@ -343,7 +362,15 @@ def run_batch(
         progress.close()
     wall = time.perf_counter() - t_start
     ordered = [rows[s.name] for s in sessions]
-    result = BatchResult(out_dir, ordered, round(wall, 3), n_workers, dashboard)
+    result = BatchResult(
+        out_dir,
+        ordered,
+        round(wall, 3),
+        n_workers,
+        dashboard,
+        round(startup, 3),
+        round(run_seconds, 3),
+    )
     meta = {
         "pipeline": str(pipeline.resolve()),
         "pipeline_name": pipe.name,
@@ -353,6 +380,8 @@ def run_batch(
         "scheduler": scheduler or "LocalCluster",
         "n_workers": n_workers,
         "wall_seconds": result.wall_seconds,
+        "startup_seconds": result.startup_seconds,
+        "run_seconds": result.run_seconds,
         "counts": result.counts(),
         "exit_status": result.exit_status,
     }

@@ -505,7 +505,7 @@ def batch_report_html(
                 (run_link, r["run"]),
                 (_e(r["status"]), r["status"]),
                 (
-                    _e(r.get("seconds") if r.get("seconds") is not None else ""),
+                    _e(_fmt(r.get("seconds"), 3)),
                     r.get("seconds") or 0,
                 ),
                 (_e(r.get("points") if r.get("points") is not None else ""), r.get("points") or 0),
