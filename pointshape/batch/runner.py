@@ -224,8 +224,7 @@ def _start_client(workers: int | None, scheduler: str | None):
     import dask
     from distributed import Client, LocalCluster
 
-    dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES})
-    if scheduler:
+    if scheduler:  # the cluster's own settings (allowed-failures: 3 by default) apply
         try:
             return Client(scheduler, timeout="5s"), None
         except (OSError, TimeoutError) as exc:
@@ -237,14 +236,15 @@ def _start_client(workers: int | None, scheduler: str | None):
         dashboard: str | None = ":0"
     except ImportError:
         dashboard = None
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        memory_limit="auto",  # the machine's memory split between the workers
-        dashboard_address=dashboard,
-        silence_logs=logging.ERROR,
-    )
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            memory_limit="auto",  # the machine's memory split between the workers
+            dashboard_address=dashboard,
+            silence_logs=logging.ERROR,
+        )
     return Client(cluster), cluster
 
 
@@ -395,11 +395,11 @@ def _outcome(fut, session: Session) -> dict[str, Any]:
 
     try:
         return fut.result()
-    except KilledWorker:
+    except KilledWorker as exc:
         return {
             "name": session.name,
             "status": "crashed",
-            "error": f"the worker running it died {ALLOWED_FAILURES + 1} times (Dask KilledWorker)",
+            "error": f"its worker died each time it ran (Dask KilledWorker: {_one_line(exc)})",
             "seconds": None,
         }
     except Exception as exc:  # noqa: BLE001 - any other task failure is contained too
