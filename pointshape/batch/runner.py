@@ -198,13 +198,23 @@ def remove_partial_folders(out_dir: Path) -> list[Path]:
     return removed
 
 
-def _warm_up() -> bool:
-    """Import what every session needs, once per worker, before the sessions are timed."""
+def _warm_up(own_worker: bool) -> bool:
+    """Import what every session needs, once per worker, before the sessions are timed.
+
+    A worker of the embedded cluster also ignores Ctrl-C (the terminal sends it to the
+    whole process group): the batch process handles it and closes the cluster, so no
+    worker prints a traceback of its own.
+    """
+    import signal
+    import threading
+
     import open3d  # noqa: F401
 
     from pointshape.pipeline.registry import steps
 
     steps()
+    if own_worker and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     return True
 
 
@@ -318,7 +328,7 @@ def run_batch(
         try:
             from distributed import as_completed
 
-            client.run(_warm_up)
+            client.run(_warm_up, cluster is not None)
             n_workers = len(client.scheduler_info().get("workers", {})) or (workers or 0)
             t_submit = time.perf_counter()
             startup = t_submit - t_start

@@ -308,3 +308,25 @@ def test_batch_cli_bad_scheduler_is_exit_2(bt, six_sessions, tmp_path):
     )
     assert proc.returncode == 2 and "cannot connect" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_ctrl_c_leaves_nothing_half_written(bt, six_sessions, tmp_path):
+    """SIGINT to the whole process group, as a terminal sends it: exit 130, no traceback."""
+    out = tmp_path / "out"
+    cmd = bt.pointshape_cmd(
+        "batch", six_sessions["pipeline"], *six_sessions["recordings"], "--out", out,
+        "--workers", "1",
+    )  # fmt: skip
+    proc = subprocess.Popen(
+        cmd, env=bt.cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 180
+    while not _complete_runs(out) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert 1 <= len(_complete_runs(out)) < 6
