@@ -237,8 +237,11 @@ def _start_client(workers: int | None, scheduler: str | None):
     if scheduler:  # the cluster's own settings (allowed-failures: 3 by default) apply
         try:
             return Client(scheduler, timeout="5s"), None
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(
+                f"--scheduler {scheduler}: cannot connect ({exc}); "
+                "expected the address of a running Dask scheduler, e.g. tcp://HOST:8786"
+            ) from None
     n = workers or os.cpu_count() or 1
     try:
         import bokeh  # noqa: F401
@@ -304,8 +307,8 @@ def run_batch(
     config = pipeline_config(pipe)
     sessions = discover_sessions(list(inputs))
     out_dir = Path(out_dir).resolve()
-    for s in sessions:
-        check_output_dir(out_dir / s.name, [s.input])
+    for s in sessions:  # a missing input is that session's own error
+        check_output_dir(out_dir / s.name, [s.input] if s.input.exists() else [])
     out_dir.mkdir(parents=True, exist_ok=True)
     remove_partial_folders(out_dir)
     t_start = time.perf_counter()
