@@ -133,6 +133,11 @@ class PrimitiveMerger:
         Fewest graph edges between two components for them to be neighbours.
     max_fit_points : int
         Unions larger than this are subsampled (seeded) for the trial fits.
+    max_points : int or None
+        With more points than this, the noise level, the agglomeration and the choice
+        of shapes are decided on a seeded random subset of this size; the reassignment
+        and the least-squares refits of step 5 always use every point (so their cost,
+        and nothing else, grows with the number of points). ``None``: all points.
     n_directions : int
         Candidate axis directions searched by each trial cylinder fit.
     n_refine : int
@@ -176,6 +181,7 @@ class PrimitiveMerger:
         n_neighbors: int = 8,
         min_shared: int = 3,
         max_fit_points: int = 300,
+        max_points: int | None = 5000,
         n_directions: int = 48,
         n_refine: int = 2,
         loss: str = "soft_l1",
@@ -194,6 +200,7 @@ class PrimitiveMerger:
         self.n_neighbors = n_neighbors
         self.min_shared = min_shared
         self.max_fit_points = max_fit_points
+        self.max_points = max_points
         self.n_directions = n_directions
         self.n_refine = n_refine
         self.loss = loss
@@ -228,6 +235,12 @@ class PrimitiveMerger:
             v = getattr(self, name)
             if int(v) != v or v < lo:
                 raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if self.max_points is not None and (
+            int(self.max_points) != self.max_points or self.max_points < 100
+        ):
+            raise InputError(
+                f"max_points must be an integer >= 100 or None, got {self.max_points!r}"
+            )
 
     # ------------------------------------------------------------------ fitting
     def _subsample(self, index: np.ndarray) -> np.ndarray:
@@ -358,6 +371,11 @@ class PrimitiveMerger:
     def fit(self, X: np.typing.ArrayLike, component_labels: np.typing.ArrayLike) -> PrimitiveMerger:
         """Merge the components of ``X`` into primitives.
 
+        The steps of the module docstring, in order. With more than ``max_points``
+        points, steps 1-4 (noise, adjacency, agglomeration, choice of shapes) decide on a
+        seeded random subset of ``max_points`` points; step 5 (reassignment, trimming and
+        the least-squares refits) uses every point.
+
         Parameters
         ----------
         X : array-like, shape (n_points, 3)
@@ -368,6 +386,25 @@ class PrimitiveMerger:
         -------
         self
         """
+        X, labels = self._check_fit_input(X, component_labels)
+        self._rng = np.random.default_rng(self.random_state)
+        self.noise_floor_ = float(self.noise_floor)
+        self.noise_ = float(self.noise) if self.noise is not None else 0.0  # until estimated
+        self.merges_: list[dict] = []
+        self.rejected_: list[dict] = []
+        self.n_evaluations_ = 0
+        sub = self._decision_subset(len(X))
+        xs, ls = X[sub], labels[sub]
+        groups = self._initial_groups(xs, ls)
+        self.noise_ = self._estimate_noise(xs, groups)
+        tau = self.tol * self.noise_
+        groups = self._agglomerate(xs, ls, groups, tau)
+        self.groups_ = sorted(sorted(g.components) for g in groups.values())
+        prims = self._select_primitives(xs, groups, self._min_count(ls), tau)
+        self._refine(X, labels, prims, self._min_count(labels))
+        return self
+
+    def _check_fit_input(self, X, component_labels) -> tuple[np.ndarray, np.ndarray]:
         self._validate()
         X = check_points(X, min_points=1)
         labels = np.asarray(component_labels)
@@ -375,15 +412,23 @@ class PrimitiveMerger:
             raise InputError(
                 f"Expected component_labels of shape ({len(X)},), got shape {labels.shape}"
             )
-        labels = labels.astype(np.int64)
-        self._rng = np.random.default_rng(self.random_state)
-        self.noise_floor_ = float(self.noise_floor)
-        self.noise_ = float(self.noise) if self.noise is not None else 0.0  # until estimated
+        return X, labels.astype(np.int64)
+
+    def _decision_subset(self, n: int) -> np.ndarray | slice:
+        """All points, or a seeded random subset of ``max_points`` (sorted) above that."""
+        if self.max_points is None or n <= self.max_points:
+            return slice(None)
+        return np.sort(self._rng.choice(n, int(self.max_points), replace=False))
+
+    def _min_count(self, labels: np.ndarray) -> int:
+        """Fewest points of a primitive among these labelled points."""
+        return max(self.min_points, int(np.ceil(self.min_fraction * int((labels >= 0).sum()))))
+
+    def _initial_groups(self, X: np.ndarray, labels: np.ndarray) -> dict[int, _Group]:
+        """One group per component, with sphere and plane trial fits."""
         shapes = tuple(self.shapes)
-        inlier = labels >= 0
-        n_inliers = int(inlier.sum())
         groups: dict[int, _Group] = {}
-        for c in (int(c) for c in np.unique(labels[inlier])):
+        for c in (int(c) for c in np.unique(labels[labels >= 0])):
             idx = np.flatnonzero(labels == c)
             g = _Group(idx, [c])
             if len(idx) >= 6:
@@ -396,15 +441,17 @@ class PrimitiveMerger:
                     shapes=tuple(sh for sh in shapes if sh != "cylinder") or ("cylinder",),
                 )
             groups[c] = g
+        return groups
 
-        # 1. noise level: per component the best of a local quadric, a sphere and a plane;
-        #    components those fit badly (rings around a cylinder) also get a cylinder.
+    def _estimate_noise(self, X: np.ndarray, groups: dict[int, _Group]) -> float:
+        """Step 1: per component the best of a local quadric, a sphere and a plane;
+        components those fit badly (rings around a cylinder) also get a cylinder."""
         best = {
             c: min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
             for c, g in groups.items()
             if len(g.index) >= 10
         }
-        if best and "cylinder" in shapes:
+        if best and "cylinder" in self.shapes:
             low = float(np.percentile(list(best.values()), 25))
             for c in [c for c, b in best.items() if b > 1.5 * low]:
                 cyl = self._fit(X, groups[c].index, [], shapes=("cylinder",))
@@ -416,15 +463,13 @@ class PrimitiveMerger:
             noise = float(np.median(list(best.values())))
         else:
             noise = self.noise_floor_
-        self.noise_ = max(noise, self.noise_floor_)
-        tau = self.tol * self.noise_
+        return max(noise, self.noise_floor_)
 
-        # 2. adjacency of components through the kNN graph of the inlier points
-        adjacency = self._adjacency(X, labels, inlier)
-
-        # 3. greedy agglomeration, best first
-        self.merges_: list[dict] = []
-        self.n_evaluations_ = 0
+    def _agglomerate(
+        self, X: np.ndarray, labels: np.ndarray, groups: dict[int, _Group], tau: float
+    ) -> dict[int, _Group]:
+        """Steps 2-3: greedy merging of neighbouring groups, best first."""
+        adjacency = self._adjacency(X, labels, labels >= 0)
         # A rejected pair is tried again only once one side has grown by half.
         rejected: dict[tuple[int, int], tuple[int, int]] = {}
         proxy: dict[tuple[int, int], float] = {}
@@ -462,7 +507,7 @@ class PrimitiveMerger:
                 merged_pair = (a, b, ev)
                 break
             if merged_pair is None:
-                break
+                return groups
             a, b, (scale_u, shape, fits) = merged_pair
             ga, gb = groups[a], groups[b]
             self.merges_.append(
@@ -474,12 +519,11 @@ class PrimitiveMerger:
             )
             groups[a] = _Group(np.r_[ga.index, gb.index], ga.components + gb.components, fits)
             del groups[b]
-            new_adj = set()
-            for p, q in adjacency:
-                p2, q2 = (a if p == b else p), (a if q == b else q)
-                if p2 != q2:
-                    new_adj.add((min(p2, q2), max(p2, q2)))
-            adjacency = new_adj
+            adjacency = {
+                (min(p2, q2), max(p2, q2))
+                for p2, q2 in ((a if p == b else p, a if q == b else q) for p, q in adjacency)
+                if p2 != q2
+            }
             rejected = {
                 (a if p == b else p, a if q == b else q): v
                 for (p, q), v in rejected.items()
@@ -487,24 +531,24 @@ class PrimitiveMerger:
             }
             rejected = {(min(k), max(k)): v for k, v in rejected.items() if k[0] != k[1]}
             proxy = {k: v for k, v in proxy.items() if a not in k and b not in k}
-        self.groups_ = sorted(sorted(g.components) for g in groups.values())
 
-        # 4. groups that make primitives: all shapes, best by BIC
-        min_n = max(self.min_points, int(np.ceil(self.min_fraction * n_inliers)))
+    def _select_primitives(
+        self, X: np.ndarray, groups: dict[int, _Group], min_n: int, tau: float
+    ) -> list[Primitive]:
+        """Step 4: the groups that make primitives, each with its best shape by BIC that
+        fits at the noise level and covers enough of its surface."""
         prims: list[Primitive] = []
-        self.rejected_: list[dict] = []
         for g in groups.values():
             chosen, reasons = None, []
             if len(g.index) < min_n:
                 reasons.append(f"{len(g.index)} points < {min_n}")
             else:
-                missing = tuple(sh for sh in shapes if sh not in g.fits)
+                missing = tuple(sh for sh in self.shapes if sh not in g.fits)
                 if missing:
                     g.fits.update(
                         self._fit(X, g.index, self._axis_hints(g), shapes=missing, gate=4.0 * tau)
                     )
-                # The best shape by BIC that fits at the noise level and covers enough of
-                # its surface (a wavy depth scan of a wall may prefer a huge cylinder).
+                # (a wavy depth scan of a wall may prefer a huge cylinder: coverage)
                 for f in sorted(g.fits.values(), key=lambda f: f.bic):
                     if f.scale > tau:
                         reasons.append(
@@ -532,13 +576,20 @@ class PrimitiveMerger:
                 continue
             prims.append(replace(chosen.prim, components=sorted(g.components)))
         prims.sort(key=lambda p: -p.n_points)
+        return prims
 
-        # 5. reassignment, extent trimming and robust refits
+    def _refine(
+        self, X: np.ndarray, labels: np.ndarray, prims: list[Primitive], min_n: int
+    ) -> None:
+        """Step 5, on every point: reassignment, extent trimming and least-squares refits
+        (plain, then the robust ``loss`` in the last round); sets ``primitives_`` and
+        ``labels_``."""
+        inlier = labels >= 0
         thr = self.point_tol * self.noise_
         for rnd in range(self.n_refine):
             if not prims:
                 break
-            last = rnd == self.n_refine - 1  # plain fast fits first, the robust loss last
+            last = rnd == self.n_refine - 1
             point_labels = self._assign(X, inlier, prims, thr)
             prims = self._drop_absorbed(X, prims, point_labels, thr)
             point_labels = self._assign(X, inlier, prims, thr)
@@ -548,8 +599,13 @@ class PrimitiveMerger:
                 idx = idx[_trim_extent(X[idx], p, thr)]
                 q = None
                 if len(idx) >= min_n:
+                    fit_idx = idx
+                    if not last and self.max_points is not None and len(idx) > self.max_points:
+                        # the plain rounds only move the primitive to its points: a seeded
+                        # subset is enough; the last (robust) refit uses every point
+                        fit_idx = np.sort(self._rng.choice(idx, self.max_points, replace=False))
                     try:
-                        q = _refit(X[idx], p, self.loss if last else None)
+                        q = _refit(X[fit_idx], p, self.loss if last else None)
                     except InputError:
                         q = None
                 if q is None:
@@ -592,7 +648,6 @@ class PrimitiveMerger:
         remap[order] = np.arange(len(final))
         self.primitives_ = [final[i] for i in order]
         self.labels_ = remap[point_labels.astype(np.int64)]  # -1 stays -1 (last entry)
-        return self
 
     def _drop_absorbed(
         self,
@@ -725,12 +780,9 @@ class PrimitiveMerger:
         primitive can grow along its surface; :func:`_trim_extent` then cuts off what is
         not contiguous.
         """
-        dist = np.column_stack(
-            [
-                np.minimum(np.abs(p.residuals(X)), np.abs(_extended(p, 3.0 * thr).residuals(X)))
-                for p in prims
-            ]
-        )
+        # the extended surface contains the primitive's own (an open tube made longer), so
+        # its distance is never larger: one residual per primitive is enough
+        dist = np.column_stack([np.abs(_extended(p, 3.0 * thr).residuals(X)) for p in prims])
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)

@@ -155,6 +155,7 @@ def retrieve_shapes(
     merge: dict[str, Any] | None = None,
     classifier=None,
     random_state: int = 0,
+    max_samples: int | None = 5000,
 ) -> ShapeRetrieval:
     """Retrieve whole spheres, cylinders and planes from a point set.
 
@@ -177,6 +178,11 @@ def retrieve_shapes(
         Default: ``ShapeClassifier.load_default(features)``.
     random_state : int
         Seed of every random step.
+    max_samples : int or None
+        The mixture is fitted to at most this many points (a seeded random subset in
+        time order; every point then gets its component from one E-step), and the
+        merge decides on at most ``merge["max_points"]`` (5,000 by default); the final
+        least-squares fits use every point. ``None``: EM on all points.
 
     Returns
     -------
@@ -213,7 +219,7 @@ def retrieve_shapes(
         )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    gmm = MDLGaussianMixture(k0=k0, random_state=random_state).fit(x)
+    gmm = MDLGaussianMixture(k0=k0, random_state=random_state, max_samples=max_samples).fit(x)
     t1 = time.perf_counter()
     timings["gmm"] = t1 - t0
     if outliers is False:
@@ -221,7 +227,10 @@ def retrieve_shapes(
     else:
         kwargs = outliers if isinstance(outliers, dict) else {}
         try:
-            mask = np.asarray(mixture_outliers(gmm, x, **kwargs), dtype=bool)
+            mask = np.asarray(
+                mixture_outliers(gmm, x, responsibilities=gmm.responsibilities_, **kwargs),
+                dtype=bool,
+            )
         except TypeError as exc:
             raise InputError(f"outliers: {exc}") from None
     comp = np.where(mask, -1, np.asarray(gmm.labels_, dtype=np.int64))

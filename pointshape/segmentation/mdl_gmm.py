@@ -22,10 +22,22 @@ unsupervised algorithm for modeling Gaussian mixtures"), which the paper uses
    ``min_components``;
 5. keep the mixture of minimum MDL.
 
-EM is written by hand because scikit-learn's ``GaussianMixture`` cannot be
-warm-started from a merged mixture with a changed number of components; it is
-vectorised so that one iteration is two small matrix products, one batched
-Cholesky factorisation and one log-sum-exp.
+EM is written by hand for its per-fit overhead, not because scikit-learn could
+not do it: ``GaussianMixture`` can be warm-started from the merged mixture
+(``weights_init``, ``means_init``, ``precisions_init``), but each of the ~20
+fits of a merge-down then pays its parameter validation, its own buffers and
+its per-iteration Python layers, which on a 2,000-point trace cost more than
+the arithmetic (``tests/benchmarks/test_segmentation.py`` measures one
+scikit-learn fit at the chosen K against the whole merge-down). Here one
+iteration is two small matrix products, one batched Cholesky factorisation and
+one log-sum-exp on buffers allocated once per fit.
+
+Large point sets: the mixture is fitted to at most ``max_samples`` points (a
+seeded random subset kept in its original order, so that the index start still
+follows the recording); every point then gets its responsibilities from one
+E-step, in chunks, and ``means_`` / ``covariances_`` are the weighted statistics
+of all points. The order K is chosen on the subset: that is the trade (see
+``docs/segmentation.md``).
 
 Facts to keep in mind downstream: MDL over-segments surface traces (a
 cylinder's trace becomes several Gaussians, a sphere's up to about nine), and
@@ -38,6 +50,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from pointshape.errors import InputError
 
@@ -54,6 +67,15 @@ _TINY = 10.0 * np.finfo(np.float64).eps
 # a component whose expected count falls below this keeps its previous mean and
 # covariance (an empty component would otherwise get a 0/0 mean)
 _EMPTY_COUNT = 1e-6
+# points per block of the whole-data passes (E-step, statistics, Mahalanobis distances):
+# bounds the (K, block) and (K, block, M) temporaries at a few tens of MB for any N
+_CHUNK = 65536
+
+
+def _blocks(n: int, size: int = _CHUNK):
+    """Slices covering ``range(n)`` in blocks of at most ``size``."""
+    for start in range(0, n, size):
+        yield slice(start, min(n, start + size))
 
 
 def _params_per_component(n_features: int) -> int:
@@ -381,10 +403,17 @@ class _EM:
 
 
 def _posterior(mix: _Mixture, Xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Responsibilities (n, K) and log-densities (n,) of new points under ``mix``."""
-    em = _EM(Xc, mix.n_components, 0.0)
-    em.e_step(mix)
-    return np.ascontiguousarray(em.responsibilities().T), em.point_ll
+    """Responsibilities (n, K) and log-densities (n,) of new points under ``mix``
+    (in blocks of ``_CHUNK`` points: memory stays bounded for any n)."""
+    n = Xc.shape[0]
+    resp = np.empty((n, mix.n_components))
+    point_ll = np.empty(n)
+    for sl in _blocks(n):
+        em = _EM(Xc[sl], mix.n_components, 0.0)
+        em.e_step(mix)
+        resp[sl] = em.responsibilities().T
+        point_ll[sl] = em.point_ll
+    return resp, point_ll
 
 
 def _merge_closest(mix: _Mixture) -> tuple[_Mixture, tuple[int, int], float]:
@@ -430,28 +459,45 @@ def _merge_closest(mix: _Mixture) -> tuple[_Mixture, tuple[int, int], float]:
 def _mahalanobis_sq(X: np.ndarray, means: np.ndarray, covs: np.ndarray) -> np.ndarray:
     """Squared Mahalanobis distance of every point to every Gaussian, shape (n_samples, K).
 
-    ``||L_k^-1 (x - mu_k)||^2`` with ``covs = L L^T``, by batched matrix products
-    (several times faster than the equivalent ``einsum``).
+    ``(x - mu_k)^T Sigma_k^-1 (x - mu_k)`` as one matrix product per block of points
+    with the design matrix of :func:`_design` (a quadratic form in ``x``), on points
+    centred at the mean of the means so that the expansion does not cancel; clipped
+    at 0 (rounding). Memory: (K, block) and (M*M + M + 1, block) per block.
     """
+    k, m = means.shape
+    centre = means.mean(axis=0)
+    mu = means - centre
     inv_chol = np.linalg.inv(np.linalg.cholesky(covs))  # (K, M, M)
-    diff = X[None, :, :] - means[:, None, :]  # (K, N, M)
-    sol = np.matmul(diff, inv_chol.transpose(0, 2, 1))
-    return np.einsum("knm,knm->nk", sol, sol, optimize=False)
+    prec = np.matmul(inv_chol.transpose(0, 2, 1), inv_chol)
+    prec_mu = np.matmul(prec, mu[:, :, None])[:, :, 0]
+    coef = np.empty((k, m * m + m + 1))
+    coef[:, : m * m] = prec.reshape(k, m * m)
+    coef[:, m * m : m * m + m] = -2.0 * prec_mu
+    coef[:, -1] = (mu * prec_mu).sum(axis=1)
+    out = np.empty((X.shape[0], k))
+    for sl in _blocks(X.shape[0]):
+        out[sl] = (coef @ _design(X[sl] - centre)).T
+    return np.maximum(out, 0.0, out=out)
 
 
 def _weighted_covariances(Xc: np.ndarray, resp: np.ndarray) -> tuple[np.ndarray, ...]:
     """Counts, means and unregularised covariances of weighted points (two-pass).
 
-    ``resp`` has shape (K, n_samples). Two passes (centre, then accumulate) keep
+    ``resp`` has shape (n_samples, K). Two passes (centre, then accumulate) keep
     the result positive semi-definite up to rounding even for exactly coplanar
-    or collinear components.
+    or collinear components. The second pass runs over blocks of points, so its
+    (K, block, M) temporaries stay small for any number of points.
     """
-    counts = resp.sum(axis=1)
+    counts = resp.sum(axis=0)
     safe = np.maximum(counts, _TINY)
-    means = (resp @ Xc) / safe[:, None]
-    diff = Xc[None, :, :] - means[:, None, :]  # (K, N, M)
-    weighted = diff * resp[:, :, None]
-    covs = np.matmul(weighted.transpose(0, 2, 1), diff) / safe[:, None, None]
+    means = (resp.T @ Xc) / safe[:, None]
+    k, m = means.shape
+    covs = np.zeros((k, m, m))
+    for sl in _blocks(Xc.shape[0]):
+        diff = Xc[None, sl, :] - means[:, None, :]  # (K, block, M)
+        weighted = diff * resp[sl].T[:, :, None]
+        covs += np.matmul(weighted.transpose(0, 2, 1), diff)
+    covs /= safe[:, None, None]
     covs = 0.5 * (covs + covs.transpose(0, 2, 1))
     return counts, means, covs
 
@@ -487,8 +533,16 @@ class MDLGaussianMixture:
         seeding with ``random_state``. Both start every component with the
         sample covariance of all points and equal weights.
     random_state : int or None, default 0
-        Seed of the k-means++ start (unused by ``init="index"``, which is
-        deterministic).
+        Seed of the k-means++ start and of the subset drawn when there are more
+        than ``max_samples`` points.
+    max_samples : int or None, default 5000
+        EM and the MDL order selection run on at most this many points: a seeded
+        random subset, kept in its original order. Every point then gets its
+        responsibilities from one E-step, and ``means_``, ``covariances_`` and
+        ``weights_`` are the weighted statistics of all points, so the cost beyond
+        the subset is linear in N (a few passes over the data). ``None`` fits
+        every point (the cost of EM then grows faster than N: more points per
+        iteration and, with Bouman's absolute tolerance, more iterations).
 
     Attributes
     ----------
@@ -528,6 +582,8 @@ class MDLGaussianMixture:
     n_features_in_ : int
     offset_ : ndarray, shape (n_features,)
         Mean of the training points; EM runs on centred data.
+    fit_index_ : ndarray of int or None
+        Indices of the points EM and the MDL saw (sorted), or None when it saw all.
 
     Notes
     -----
@@ -545,7 +601,16 @@ class MDLGaussianMixture:
     3
     """
 
-    _param_names = ("k0", "min_components", "max_iter", "tol", "reg_covar", "init", "random_state")
+    _param_names = (
+        "k0",
+        "min_components",
+        "max_iter",
+        "tol",
+        "reg_covar",
+        "init",
+        "random_state",
+        "max_samples",
+    )
 
     def __init__(
         self,
@@ -556,6 +621,7 @@ class MDLGaussianMixture:
         reg_covar: float = 1e-5,
         init: str = "index",
         random_state: int | None = 0,
+        max_samples: int | None = 5000,
     ) -> None:
         self.k0 = k0
         self.min_components = min_components
@@ -564,6 +630,7 @@ class MDLGaussianMixture:
         self.reg_covar = reg_covar
         self.init = init
         self.random_state = random_state
+        self.max_samples = max_samples
 
     # -- scikit-learn protocol (without importing scikit-learn: it costs ~2 s) --
     def get_params(self, deep: bool = True) -> dict[str, Any]:
@@ -598,6 +665,8 @@ class MDLGaussianMixture:
             raise InputError(f"Expected tol >= 0 or None, got {self.tol!r}")
         if self.init not in ("index", "kmeans++"):
             raise InputError(f"Expected init 'index' or 'kmeans++', got {self.init!r}")
+        if self.max_samples is not None:
+            _check_int(self.max_samples, "max_samples", 10)
         return k0, kmin, max_iter
 
     def _initial_means(self, Xc: np.ndarray, k: int) -> np.ndarray:
@@ -644,7 +713,18 @@ class MDLGaussianMixture:
         """
         k0, kmin, max_iter = self._validate_params()
         X = _check_data(X)
-        n, m = X.shape
+        # BLAS threads on matrices of a few thousand entries cost more in hand-offs than
+        # they gain (up to 12x slower per EM iteration on 2 loaded cores): one thread
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._fit(X, k0, kmin, max_iter)
+
+    def _fit(self, X: np.ndarray, k0: int, kmin: int, max_iter: int) -> MDLGaussianMixture:
+        n_all, m = X.shape
+        fit_index = None
+        if self.max_samples is not None and n_all > self.max_samples:
+            rng = np.random.default_rng(self.random_state)
+            fit_index = np.sort(rng.choice(n_all, int(self.max_samples), replace=False))
+        n = n_all if fit_index is None else len(fit_index)
         k_cap = max_components(n, m)
         if k_cap < kmin:
             need = min_samples_for(kmin, m)
@@ -655,7 +735,8 @@ class MDLGaussianMixture:
         k_start = min(k0, k_cap)
 
         self.offset_ = X.mean(axis=0)
-        Xc = X - self.offset_
+        Xc_all = X - self.offset_
+        Xc = Xc_all if fit_index is None else Xc_all[fit_index]
         variances = (Xc**2).mean(axis=0)
         mean_var = float(variances.mean())
         scale = float(np.abs(X).max())
@@ -692,24 +773,29 @@ class MDLGaussianMixture:
             mdl = mdl_criterion(ll, k, n, m)
             path.append((k, mdl))
             if best is None or mdl < best[0]:
-                best = (mdl, em.responsibilities(), ll)
+                best = (mdl, em.responsibilities() if fit_index is None else None, ll, mix)
             if k > kmin:
                 mix, pair, _ = _merge_closest(mix)
                 merges.append(pair)
 
-        mdl, resp, ll = best  # type: ignore[misc]
-        counts, means, covs = _weighted_covariances(Xc, resp)
+        mdl, resp, ll, best_mix = best  # type: ignore[misc]
+        if fit_index is None:
+            resp = np.ascontiguousarray(resp.T)  # (n, K)
+        else:  # every point's responsibilities under the mixture fitted to the subset
+            resp, _ = _posterior(best_mix, Xc_all)
+        counts, means, covs = _weighted_covariances(Xc_all, resp)
         self.n_features_in_ = m
         self.k0_ = k_start
-        self.n_components_ = resp.shape[0]
+        self.n_components_ = resp.shape[1]
         self.reg_covar_ = reg
         self.tol_ = tol
         self.weights_ = counts / counts.sum()
         self.means_ = means + self.offset_
         self.covariances_ = covs
         self.covariances_reg_ = covs + reg * np.eye(m)
-        self.responsibilities_ = np.ascontiguousarray(resp.T)
-        self.labels_ = np.argmax(resp, axis=0)
+        self.responsibilities_ = resp
+        self.labels_ = np.argmax(resp, axis=1)
+        self.fit_index_ = fit_index
         self.log_likelihood_ = ll
         self.mdl_ = mdl
         self.mdl_path_ = path

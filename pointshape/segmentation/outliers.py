@@ -133,6 +133,7 @@ def mixture_outliers(
     min_component_points: float | None = None,
     score_quantile: float | None = None,
     return_reasons: bool = False,
+    responsibilities: Any = None,
 ) -> np.ndarray | tuple[np.ndarray, dict[str, Any]]:
     """Mark the points of a trace that the mixture shows to be off the object.
 
@@ -166,6 +167,9 @@ def mixture_outliers(
     score_quantile : float or None, default None
         Rule 1, optional: also mark points whose ``score_samples`` is below this
         quantile (for example 0.01) of all points' scores.
+    responsibilities : array-like, shape (n_samples, K), optional
+        The mixture's responsibilities of ``X`` when already known (for the training
+        points: ``gmm.responsibilities_``); saves one E-step over all points.
     return_reasons : bool, default False
         Also return a dict with one boolean mask per rule (``low_likelihood``,
         ``low_membership``, ``outlier_component``), the indices of the outlier
@@ -206,7 +210,14 @@ def mixture_outliers(
         raise InputError(f"X contains NaN or inf in {bad} rows")
     n = pts.shape[0]
 
-    resp = np.asarray(gmm.predict_proba(pts))
+    if responsibilities is None:
+        resp = np.asarray(gmm.predict_proba(pts))
+    else:
+        resp = np.asarray(responsibilities, dtype=np.float64)
+        if resp.shape != (n, len(weights)):
+            raise InputError(
+                f"Expected responsibilities of shape ({n}, {len(weights)}), got shape {resp.shape}"
+            )
     labels = np.argmax(resp, axis=1) if n else np.empty(0, dtype=np.intp)
 
     # Rule 1: outside every component's (1 - alpha) ellipsoid.

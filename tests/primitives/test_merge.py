@@ -235,3 +235,21 @@ def test_all_outliers_gives_nothing():
     x = ball()
     m = PrimitiveMerger().fit(x, np.full(len(x), -1))
     assert m.primitives_ == [] and np.all(m.labels_ == -1)
+
+
+def test_decisions_on_a_subset_final_fits_on_every_point():
+    """Above max_points, steps 1-4 run on a subset; every point is assigned and the final
+    fits use all of them (issue 11)."""
+    rng = np.random.default_rng(7)
+    th = rng.uniform(0, 2 * np.pi, 30_000)
+    z = rng.uniform(0, 0.12, 30_000)
+    x = np.column_stack([0.4 + 0.03 * np.cos(th), 0.03 * np.sin(th), z])
+    x += rng.normal(scale=NOISE, size=x.shape)
+    labels = oversegment(x, 8)
+    m = PrimitiveMerger(max_points=2000).fit(x, labels)
+    assert [p.type for p in m.primitives_] == ["cylinder"]
+    p = m.primitives_[0]
+    assert abs(p.radius - 0.03) < 2e-4 and _angle_deg(p.axis, [0, 0, 1]) < 0.5
+    assert p.n_points > 0.95 * len(x) and m.labels_.shape == (len(x),)
+    with pytest.raises(InputError, match="max_points"):
+        PrimitiveMerger(max_points=50).fit(x, labels)

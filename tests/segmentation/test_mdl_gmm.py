@@ -137,6 +137,8 @@ def test_bad_shapes_rejected(X, match):
         ({"tol": -1.0}, "tol >= 0"),
         ({"init": "random"}, "init 'index' or 'kmeans\\+\\+'"),
         ({"max_iter": 0}, "max_iter >= 1"),
+        ({"max_samples": 5}, "max_samples >= 10"),
+        ({"max_samples": 100.5}, "max_samples to be an integer"),
     ],
 )
 def test_bad_parameters_rejected(params, match):
@@ -429,3 +431,50 @@ def test_surface_trace_over_segments(trace):
     eig = np.linalg.eigvalsh(gmm.covariances_)
     heavy = gmm.weights_ > 0.03
     assert np.median(eig[heavy, 0] / eig[heavy, 2]) < 0.1
+
+
+# -- large point sets: EM on a subset, every point's statistics (issue 11) -----------------
+
+
+def test_subset_fit_gives_every_point_its_statistics():
+    X, y = blobs(CENTRES_3, n_per=4000, seed=4)
+    gmm = MDLGaussianMixture(max_samples=1500).fit(X)
+    assert gmm.fit_index_.shape == (1500,) and np.all(np.diff(gmm.fit_index_) > 0)
+    assert gmm.n_components_ == 3 and same_partition(gmm.labels_, y)
+    r = gmm.responsibilities_
+    assert r.shape == (len(X), 3)
+    np.testing.assert_allclose(r.sum(axis=1), 1.0, atol=1e-12)
+    # means, weights and covariances are the weighted statistics of ALL points
+    counts = r.sum(axis=0)
+    means = (r.T @ X) / counts[:, None]
+    np.testing.assert_allclose(gmm.means_, means, atol=1e-10)
+    np.testing.assert_allclose(gmm.weights_, counts / len(X), atol=1e-12)
+    for k in range(3):
+        d = X - means[k]
+        cov = (r[:, k, None] * d).T @ d / counts[k]
+        np.testing.assert_allclose(gmm.covariances_[k], cov, atol=1e-10)
+    np.testing.assert_array_equal(gmm.predict(X), gmm.labels_)
+
+
+def test_subset_only_above_max_samples():
+    X, _ = blobs(CENTRES_3, n_per=300)
+    a = MDLGaussianMixture(max_samples=900).fit(X)
+    b = MDLGaussianMixture(max_samples=None).fit(X)
+    assert a.fit_index_ is None and b.fit_index_ is None
+    np.testing.assert_array_equal(a.labels_, b.labels_)
+    np.testing.assert_allclose(a.covariances_, b.covariances_, atol=1e-14)
+
+
+def test_mahalanobis_in_blocks_matches_direct_solve():
+    from pointshape.segmentation import mdl_gmm
+
+    rng = np.random.default_rng(5)
+    X = 0.4 + 1e-3 * rng.normal(size=(70_000, 3))  # more than one block, far from 0
+    means = X[:4] + 1e-4
+    A = 1e-4 * rng.normal(size=(4, 3, 3))
+    covs = A @ A.transpose(0, 2, 1) + 1e-10 * np.eye(3)
+    d2 = mdl_gmm._mahalanobis_sq(X, means, covs)
+    L = np.linalg.cholesky(covs)
+    for k in range(4):
+        sol = np.linalg.solve(L[k], (X - means[k]).T)
+        np.testing.assert_allclose(d2[:, k], (sol * sol).sum(axis=0), rtol=1e-8, atol=1e-8)

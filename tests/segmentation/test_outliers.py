@@ -212,3 +212,13 @@ def test_simulated_wine_bottle_recording(datasets):
     mask = mixture_outliers(gmm, rec.position)
     assert (mask & ~is_outlier).sum() / (~is_outlier).sum() <= 0.01
     assert (mask & is_outlier).sum() / is_outlier.sum() >= 0.2
+
+
+def test_given_responsibilities_give_the_same_mask(trace):
+    X = trace[0]
+    gmm = MDLGaussianMixture().fit(X)
+    a = mixture_outliers(gmm, X)
+    b = mixture_outliers(gmm, X, responsibilities=gmm.responsibilities_)
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(InputError, match="responsibilities of shape"):
+        mixture_outliers(gmm, X, responsibilities=gmm.responsibilities_[:5])

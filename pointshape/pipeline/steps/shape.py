@@ -122,6 +122,9 @@ class MergeRules(BaseModel):
     n_neighbors: int = Field(8, ge=1, le=100)
     min_shared: int = Field(3, ge=1, le=10_000)
     max_fit_points: int = Field(300, ge=20, le=1_000_000)
+    max_points: int | None = Field(
+        5000, ge=100, description="steps 1-4 decide on a subset of this size (None: all)"
+    )
     n_refine: int = Field(2, ge=1, le=10)
     loss: Literal["linear", "soft_l1", "huber", "cauchy"] = "soft_l1"
 
@@ -132,6 +135,9 @@ class RetrieveShapesParams(StepParams):
     op: Literal["retrieve_shapes"] = "retrieve_shapes"
     cloud: str = Field("points", min_length=1)
     k0: int = Field(20, ge=1, le=200, description="initial number of Gaussians")
+    max_samples: int | None = Field(
+        5000, ge=10, description="EM on at most this many points (None: all)"
+    )
     features: Literal["paper", "extended"] = "extended"
     outliers: OutlierRules = Field(default_factory=OutlierRules)
     merge: MergeRules = Field(default_factory=MergeRules)
@@ -161,6 +167,7 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
             outliers=outliers,
             merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
             random_state=ctx.seed,
+            max_samples=p.max_samples,
         )
     except InputError as exc:
         raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
