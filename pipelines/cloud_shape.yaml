@@ -1,7 +1,7 @@
 name: cloud_shape
 description: >
   Shape retrieval on a point-cloud file (PLY, PCD, XYZ, CSV), such as a depth or stereo scan of
-  a table-top scene: crop, voxel downsampling, statistical outlier filter, MDL-GMM, whole
+  a table-top scene: background cut at a depth gap, voxel downsampling, statistical outlier filter, MDL-GMM, whole
   primitives (the table and the objects on it), classifier posterior and covariance matching,
   renders, meshes. Default input: PCL's stereo scan of a mug on a table.
 input: ../datasets/pcl_table/table_scene_mug_stereo_textured.pcd
@@ -9,8 +9,11 @@ seed: 0
 steps:
   - op: read_cloud
     units: m                  # --units overrides
-    crop_min: [-10.0, -10.0, 0.0]   # the PCL tutorial's pass-through: z in [0, 1.5] m
-    crop_max: [10.0, 10.0, 1.5]
+    background_gap: 0.25      # data-derived crop: drop what lies behind the first 25 cm
+                              # of depth with no point (on PCL's mug scene the same 139,897
+                              # points as its tutorial's pass-through)
+    # PCL's tutorial pass-through instead (camera coordinates, z in [0, 1.5] m):
+    #   --set read_cloud.crop_min=[-10,-10,0] --set read_cloud.crop_max=[10,10,1.5]
     voxel_size: 0.008         # metres: about 4,000 points from 140,000
   - op: filter_outliers
     method: statistical

@@ -117,6 +117,28 @@ def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
         assert p["height"] == pytest.approx(t.max() - t.min(), abs=1e-4)
     assert report.result["n_points_read"] == 209280
     assert 3000 < report.result["n_points"] < 6000  # crop + 8 mm voxels
+    # the data-derived crop cuts exactly what PCL's pass-through (z in [0, 1.5] m) cuts
+    assert report.result["n_points_background"] == 209280 - 139897
+
+
+def test_cloud_shape_defaults_on_a_scan_looking_along_minus_z(tmp_path):
+    """pyRANSAC-3D's box scan (z < 0 in its camera frame) runs with the defaults: no fixed
+    crop box; its three visible faces come out as three near-perpendicular planes, one
+    of them Open3D's dominant plane (datasets/pyransac3d/SOURCE.md)."""
+    report = run_pipeline(
+        without_renders("cloud_shape.yaml"),
+        tmp_path / "run",
+        input_path=DATASETS / "pyransac3d" / "caixa.ply",
+    )
+    assert report.result["n_points_background"] == 0
+    planes = [p for p in report.result["primitives"] if p["type"] == "plane"]
+    faces = sorted(planes, key=lambda p: -p["n_points"])[:3]
+    assert all(f["n_points"] > 1000 for f in faces)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert abs(_angle_deg(faces[i]["normal"], faces[j]["normal"]) - 90) < 10
+    assert min(_angle_deg(f["normal"], [0.719, -0.248, 0.6493]) for f in faces) < 2.0
+    assert not [p for p in report.result["primitives"] if p["type"] != "plane"]
 
 
 def test_read_cloud_units_and_crop(tmp_path):
@@ -148,8 +170,13 @@ def test_bad_input_and_config(tmp_path):
     with pytest.raises(DataFormatError, match="file not found"):
         run_pipeline(pipe, tmp_path / "a", input_path=tmp_path / "in" / "missing.pcd")
     np.savetxt(tmp_path / "in" / "far.xyz", np.full((50, 3), 5.0))
+    # PCL's pass-through, now an option (the default crop is the depth gap)
+    data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    data["steps"][0].update(crop_min=[-10, -10, 0], crop_max=[10, 10, 1.5])
+    boxed = parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines)
     with pytest.raises(DataFormatError, match="no point inside the crop box"):
-        run_pipeline(pipe, tmp_path / "b", input_path=tmp_path / "in" / "far.xyz")
+        run_pipeline(boxed, tmp_path / "b", input_path=tmp_path / "in" / "far.xyz")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 

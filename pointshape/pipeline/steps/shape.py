@@ -31,6 +31,13 @@ class ReadCloudParams(StepParams):
     crop_max: list[float] | None = Field(
         None, min_length=3, max_length=3, description="keep points <= this corner (m)"
     )
+    background_gap: float | None = Field(
+        None,
+        gt=0,
+        le=10,
+        description="drop what lies behind the first empty depth gap of this many metres "
+        "from the sensor (data-derived crop; None: off)",
+    )
     voxel_size: float | None = Field(
         None, gt=0, le=10, description="Open3D voxel_down_sample edge, m (None: keep all)"
     )
@@ -67,6 +74,11 @@ def read_cloud(ctx: RunContext, p: ReadCloudParams) -> None:
             f"{pts.max(axis=0).round(3).tolist()}",
             path=path,
         )
+    if p.background_gap is not None:
+        from pointshape.segmentation.depth import foreground_mask
+
+        keep[keep] = foreground_mask(pts[keep], gap=p.background_gap)
+        ctx.result["n_points_background"] = int(len(pts) - keep.sum())
     pcd = to_cloud(pts[keep], **{k: v[keep] for k, v in attrs.items()})
     if p.voxel_size is not None:
         pcd = pcd.voxel_down_sample(p.voxel_size)
