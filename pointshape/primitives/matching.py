@@ -275,6 +275,7 @@ def match_covariance(
     noise_floor: float | None = None,
     floor_fraction: float = FLOOR_FRACTION,
     init: Literal["eigen"] | tuple = "eigen",
+    rotation: Literal["free", "about_axis"] = "free",
 ) -> CovarianceMatch:
     """Rotation and scale that best map an ideal shape's covariance onto ``cov`` (paper IV-B).
 
@@ -293,6 +294,11 @@ def match_covariance(
         rotation, shape (3, 3), and scale, shape (3,) (as in :class:`CovarianceMatch`). Far
         from the optimum (e.g. no rotation for a tilted cylinder) LM stops in a local
         minimum, which is why the paper starts from the eigenvectors.
+    rotation : {"free", "about_axis"}
+        ``"free"``: all three Euler angles are matched (the paper). ``"about_axis"``: the
+        start's third column (a fitted cylinder's axis, a plane's normal) is held and only
+        the angle about it and the scales are matched, so ``rotation[:, 2]`` is exactly
+        that axis (use with ``init=(fitted frame, scale)``).
 
     Returns
     -------
@@ -343,12 +349,21 @@ def match_covariance(
     else:
         raise InputError(f"init must be 'eigen' or a (rotation, scale) pair, got {init!r}")
 
+    if rotation not in ("free", "about_axis"):
+        raise InputError(f"rotation must be 'free' or 'about_axis', got {rotation!r}")
     if shape == "sphere":
 
         def fun(x):
             return _log_residual(reg, R0, _model_diag(shape, x, floor))
 
         x0 = s0
+    elif rotation == "about_axis":
+
+        def fun(x):
+            R = R0 @ _rot_zyx(np.array([x[0], 0.0, 0.0]))
+            return _log_residual(reg, R, _model_diag(shape, x[1:], floor))
+
+        x0 = np.concatenate([np.zeros(1), s0])
     else:
 
         def fun(x):
@@ -362,7 +377,10 @@ def match_covariance(
         R, log_s = R0, x
         scale = np.full(3, np.exp(log_s[0]))
     else:
-        R, log_s = R0 @ _rot_zyx(x[:3]), x[3:]
+        if rotation == "about_axis":
+            R, log_s = R0 @ _rot_zyx(np.array([x[0], 0.0, 0.0])), x[1:]
+        else:
+            R, log_s = R0 @ _rot_zyx(x[:3]), x[3:]
         s = np.exp(log_s)
         if shape == "cylinder":
             scale = np.array([s[0], s[0], s[1]])

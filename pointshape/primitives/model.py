@@ -76,6 +76,9 @@ class Primitive:
         Förstner distances of the covariance to each ideal shape.
     components : list of int
         GMM component ids merged into this primitive.
+    notes : list of str
+        Remarks on the result, e.g. why ``type`` and the most probable ``posterior`` class
+        differ (in ``result.json`` only when not empty).
     """
 
     type: ShapeType
@@ -96,6 +99,7 @@ class Primitive:
     posterior: dict[str, float] = field(default_factory=dict)
     distances: dict[str, float] = field(default_factory=dict)
     components: list[int] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.type not in SHAPES:
@@ -168,4 +172,6 @@ class Primitive:
             components=[int(c) for c in self.components],
             rms=_num(self.rms),
         )
+        if self.notes:
+            out["notes"] = [str(n) for n in self.notes]
         return out

@@ -102,7 +102,43 @@ def _check_input(points: np.typing.ArrayLike) -> np.ndarray:
     return x
 
 
-def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> Primitive:
+#: Where the covariance matching of a primitive starts (``retrieve_shapes(matching=...)``).
+MATCHING_STARTS = ("fitted", "eigen")
+
+
+def _fitted_start(prim: Primitive) -> tuple[np.ndarray, np.ndarray]:
+    """The primitive's frame as a proper rotation, and its scales (r, r, h) / (a, b, 0)."""
+    R = np.array(prim.frame, dtype=np.float64)
+    if np.linalg.det(R) < 0:
+        R[:, 0] = -R[:, 0]
+    if prim.type == "cylinder":
+        scale = np.array([prim.radius, prim.radius, max(prim.height or 0.0, 1e-9)])
+    elif prim.type == "plane" and prim.extent is not None:
+        scale = np.array([max(prim.extent[0], 1e-9), max(prim.extent[1], 1e-9), 0.0])
+    else:
+        scale = np.full(3, max(prim.radius or 1.0, 1e-9))
+    return R, scale
+
+
+def _posterior_note(prim: Primitive, posterior: dict[str, float]) -> list[str]:
+    """Why ``type`` and the classifier's most probable class differ, when they do."""
+    if not posterior:
+        return []
+    top = max(posterior, key=posterior.get)
+    if top == prim.type:
+        return []
+    return [
+        f"posterior prefers {top} ({posterior[top]:.3f} vs {posterior.get(prim.type, 0.0):.3f}"
+        f" for {prim.type}): the classifier sees only the covariance of these points (paper "
+        "IV-A), which for a partial view of a surface (one side of a cylinder, a patch) looks "
+        f"like another shape; type is the least-squares fit that explains the points at the "
+        f"noise level (rms {prim.rms * 1e3:.2f} mm)"
+    ]
+
+
+def describe_primitive(
+    prim: Primitive, points: np.ndarray, classifier=None, matching: str = "fitted"
+) -> Primitive:
     """Add the classifier posterior and the covariance matching to a fitted primitive.
 
     Parameters
@@ -113,15 +149,25 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
         Its points.
     classifier : ShapeClassifier, optional
         Gives ``posterior``; left empty when None or when the points cannot be classified.
+    matching : {"fitted", "eigen"}
+        Start of the covariance matching of the primitive's own type. ``"fitted"``
+        (default): from the fitted frame and sizes, the axis (cylinder) or normal (plane)
+        held and the angle about it matched, so ``rotation[:, 2]`` is the fitted axis and
+        the Euler angles tell the same story as ``axis``. ``"eigen"``: the paper's
+        eigenvector start with all three angles free (on partial views its third column
+        can be tens of degrees from the least-squares axis).
 
     Returns
     -------
     Primitive
-        With ``posterior``, ``distances`` (Förstner distances to the three ideal shapes),
-        and ``rotation``, ``euler_zyx``, ``scale`` of the match to its own type.
+        With ``posterior``, ``distances`` (Förstner distances to the three ideal shapes, the
+        paper's d_Psi, from the eigenvector start), ``rotation``, ``euler_zyx``, ``scale`` of
+        the match to its own type, and ``notes`` (why type and posterior differ, if they do).
     """
-    from pointshape.primitives.matching import match_all
+    from pointshape.primitives.matching import match_all, match_covariance
 
+    if matching not in MATCHING_STARTS:
+        raise InputError(f"matching must be one of {MATCHING_STARTS}, got {matching!r}")
     posterior: dict[str, float] = {}
     if classifier is not None:
         try:
@@ -129,13 +175,17 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
             posterior = {c: float(p) for c, p in zip(classifier.classes_, post, strict=True)}
         except InputError:
             posterior = {}
+    notes = _posterior_note(prim, posterior)
     try:
         # population covariance, as the features and the ideal covariances (sum / N):
         # np.cov's N - 1 would inflate every scale by sqrt(N / (N - 1))
-        matches = match_all(np.cov(points.T, bias=True))
+        cov = np.cov(points.T, bias=True)
+        matches = match_all(cov)
+        own = matches[prim.type]
+        if matching == "fitted" and prim.type != "sphere":
+            own = match_covariance(cov, prim.type, init=_fitted_start(prim), rotation="about_axis")
     except InputError:
-        return replace(prim, posterior=posterior)
-    own = matches[prim.type]
+        return replace(prim, posterior=posterior, notes=notes)
     return replace(
         prim,
         posterior=posterior,
@@ -143,6 +193,7 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
         rotation=np.asarray(own.rotation),
         euler_zyx=np.asarray(own.euler_zyx),
         scale=np.asarray(own.scale),
+        notes=notes,
     )
 
 
@@ -156,6 +207,7 @@ def retrieve_shapes(
     classifier=None,
     random_state: int = 0,
     max_samples: int | None = 5000,
+    matching: str = "fitted",
 ) -> ShapeRetrieval:
     """Retrieve whole spheres, cylinders and planes from a point set.
 
@@ -183,6 +235,9 @@ def retrieve_shapes(
         time order; every point then gets its component from one E-step), and the
         merge decides on at most ``merge["max_points"]`` (5,000 by default); the final
         least-squares fits use every point. ``None``: EM on all points.
+    matching : {"fitted", "eigen"}
+        Start of each primitive's covariance matching (:func:`describe_primitive`):
+        the fitted frame with the axis held (default), or the paper's eigenvectors.
 
     Returns
     -------
@@ -213,6 +268,8 @@ def retrieve_shapes(
     from pointshape.segmentation.outliers import mixture_outliers
 
     x = _check_input(points)
+    if matching not in MATCHING_STARTS:
+        raise InputError(f"matching must be one of {MATCHING_STARTS}, got {matching!r}")
     if not isinstance(outliers, bool | dict):
         raise InputError(
             f"outliers must be true, false or a dict of rule parameters, got {outliers!r}"
@@ -245,7 +302,8 @@ def retrieve_shapes(
     timings["merge"] = t3 - t2
     clf = classifier if classifier is not None else ShapeClassifier.load_default(features)
     prims = [
-        describe_primitive(p, x[merger.labels_ == i], clf) for i, p in enumerate(merger.primitives_)
+        describe_primitive(p, x[merger.labels_ == i], clf, matching)
+        for i, p in enumerate(merger.primitives_)
     ]
     timings["describe"] = time.perf_counter() - t3
     return ShapeRetrieval(

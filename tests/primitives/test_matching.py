@@ -184,3 +184,38 @@ def test_sampled_cylinder_axis():
 def test_match_bad_input(kwargs, match):
     with pytest.raises(InputError, match=match):
         match_covariance(**kwargs)
+
+
+# -- start from a fitted frame, axis held (issue 11) -----------------------------------
+
+
+def test_about_axis_holds_the_start_axis_and_recovers_the_rest():
+    R = matrix_from_euler_zyx([0.4, -0.3, 0.2])
+    cov = R @ np.diag([0.04**2 / 2, 0.04**2 / 2, 0.12**2 / 12]) @ R.T
+    # the start: right axis, wrong angle about it, wrong scales
+    R0 = R @ matrix_from_euler_zyx([1.0, 0.0, 0.0])
+    m = match_covariance(
+        cov, "cylinder", init=(R0, np.array([0.02, 0.02, 0.2])), rotation="about_axis"
+    )
+    np.testing.assert_allclose(m.rotation[:, 2], R[:, 2], atol=1e-12)
+    np.testing.assert_allclose(m.scale, [0.04, 0.04, 0.12], rtol=1e-6)
+    assert m.distance < 1e-6
+    # with a tilted start axis, the axis stays where it was put (the free match would not)
+    tilt = R @ matrix_from_euler_zyx([0.0, 0.3, 0.0])
+    held = match_covariance(
+        cov, "cylinder", init=(tilt, np.array([0.04, 0.04, 0.12])), rotation="about_axis"
+    )
+    np.testing.assert_allclose(held.rotation[:, 2], tilt[:, 2], atol=1e-12)
+    assert held.distance > 0.1
+    free = match_covariance(cov, "cylinder")  # the paper's eigenvector start
+    assert abs(abs(free.rotation[:, 2] @ R[:, 2]) - 1) < 1e-9
+
+
+def test_about_axis_plane_and_bad_value():
+    R = matrix_from_euler_zyx([0.1, 0.5, -0.2])
+    cov = R @ np.diag([0.3**2 / 12, 0.2**2 / 12, 0.0]) @ R.T
+    m = match_covariance(cov, "plane", init=(R, np.array([0.1, 0.1, 0.0])), rotation="about_axis")
+    np.testing.assert_allclose(np.abs(m.rotation[:, 2] @ R[:, 2]), 1.0, atol=1e-12)
+    np.testing.assert_allclose(m.scale[:2], [0.3, 0.2], rtol=1e-4)
+    with pytest.raises(InputError, match="about_axis"):
+        match_covariance(cov, "plane", rotation="sideways")

@@ -227,3 +227,66 @@ def test_covariance_match_scale_uses_the_population_covariance():
     q = describe_primitive(Primitive("sphere", center=np.zeros(3), radius=0.05), pts)
     np.testing.assert_allclose(q.scale, 0.05, rtol=1e-3)
     assert q.distances["sphere"] < 0.02
+
+
+# -- one story per primitive (issue 11) --------------------------------------------------
+
+
+def test_rotation_agrees_with_the_fitted_axis_by_default(results):
+    for name in ("tilted_can", "board", "wine_bottle"):
+        res, _, _ = results(name)
+        for p in res.primitives:
+            direction = p.axis if p.type == "cylinder" else p.normal
+            assert _angle_deg(np.asarray(p.rotation)[:, 2], direction) < 1e-6
+            np.testing.assert_allclose(np.linalg.det(p.rotation), 1.0, atol=1e-9)
+
+
+def test_the_papers_eigenvector_start_is_kept(results):
+    from pointshape.primitives.matching import match_covariance
+
+    res, _, pts = results("tilted_can")
+    eig = retrieve_shapes(pts, matching="eigen")
+    for p in eig.primitives:
+        own = match_covariance(
+            np.cov(pts[eig.labels_ == eig.primitives.index(p)].T, bias=True), p.type
+        )
+        np.testing.assert_allclose(p.rotation, own.rotation, atol=1e-9)
+        np.testing.assert_allclose(p.euler_zyx, own.euler_zyx, atol=1e-9)
+    assert [p.type for p in eig.primitives] == [p.type for p in res.primitives]
+    with pytest.raises(InputError, match="matching"):
+        retrieve_shapes(pts, matching="pca")
+
+
+def test_type_and_posterior_disagreement_is_explained():
+    from pointshape.primitives.model import Primitive
+    from pointshape.primitives.retrieval import describe_primitive
+
+    class Fixed:  # a classifier that always says plane
+        classes_ = ("sphere", "cylinder", "plane")
+
+        def predict_proba(self, points):
+            return np.array([0.0, 0.1, 0.9])
+
+    rng = np.random.default_rng(0)
+    th = rng.uniform(0, 0.6, 400)  # one side of a cylinder: a partial view
+    pts = np.column_stack([0.04 * np.cos(th), 0.04 * np.sin(th), rng.uniform(0, 0.1, 400)])
+    cyl = Primitive(
+        "cylinder",
+        center=np.array([0, 0, 0.05]),
+        radius=0.04,
+        axis=np.array([0.0, 0, 1]),
+        height=0.1,
+        rms=1e-4,
+    )
+    q = describe_primitive(cyl, pts, Fixed())
+    assert q.notes and "posterior prefers plane" in q.notes[0]
+    assert q.to_json()["notes"] == q.notes
+    agree = describe_primitive(replace_type(cyl, "plane", pts), pts, Fixed())
+    assert agree.notes == [] and "notes" not in agree.to_json()
+
+
+def replace_type(cyl, shape, pts):
+    from pointshape.primitives.fitting import fit_plane
+
+    assert shape == "plane"
+    return fit_plane(pts)

@@ -151,6 +151,11 @@ class RetrieveShapesParams(StepParams):
         5000, ge=10, description="EM on at most this many points (None: all)"
     )
     features: Literal["paper", "extended"] = "extended"
+    matching: Literal["fitted", "eigen"] = Field(
+        "fitted",
+        description="covariance matching from the fitted frame, axis held (fitted), or "
+        "from the eigenvectors (eigen: the paper's start)",
+    )
     outliers: OutlierRules = Field(default_factory=OutlierRules)
     merge: MergeRules = Field(default_factory=MergeRules)
     components_cloud: str | None = Field(
@@ -180,6 +185,7 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
             merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
             random_state=ctx.seed,
             max_samples=p.max_samples,
+            matching=p.matching,
         )
     except InputError as exc:
         raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
