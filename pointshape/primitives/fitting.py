@@ -28,6 +28,7 @@ from typing import Literal
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.special import ndtri
 
 from pointshape.cloud import check_points
 from pointshape.errors import InputError
@@ -49,10 +50,58 @@ def _rms(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(r * r)))
 
 
-def _robust(r: np.ndarray) -> float:
-    """``1.4826 median |r|``: a standard deviation that a minority of outliers cannot inflate
-    (the gates of trial fits use it: a component may hold a strip of another surface)."""
-    return float(1.4826 * np.median(np.abs(r)))
+#: Gaussian consistency factor of the median absolute deviation, 1 / Phi^-1(3/4) = 1.4826
+#: (the ``scale="normal"`` of :func:`scipy.stats.median_abs_deviation`).
+NORMAL_MAD = float(1.0 / ndtri(0.75))
+
+#: Free parameters of each shape in the BIC (a two-faced plane has one more; a cone is the
+#: frustum the merge compares with a cylinder).
+N_PARAMS = {"sphere": 4, "cylinder": 5, "plane": 3, "cone": 6}
+
+
+def robust_scale(r: np.typing.ArrayLike, center: str = "zero") -> float:
+    """Robust standard deviation of residuals: 1.4826 times their median absolute deviation.
+
+    The same number as ``scipy.stats.median_abs_deviation(r, scale="normal",
+    center=...)`` (tested). Written here with one ``np.partition`` because the merge calls
+    it hundreds of times per retrieval on a few hundred residuals, where scipy's function
+    costs 10-50 times more per call (array-API dispatch, a full ``np.median``).
+
+    Parameters
+    ----------
+    r : array-like
+        Residuals.
+    center : {"zero", "median"}
+        ``"zero"``: deviations from 0, for distances to a fitted surface (whose mean is 0
+        by construction; a shifted surface must count as a bad fit). ``"median"``: the
+        classical MAD about the median.
+
+    Returns
+    -------
+    scale : float
+        ``inf`` for no residuals.
+    """
+    a = np.asarray(r, dtype=np.float64).ravel()
+    if not a.size:
+        return float("inf")
+    if center == "median":
+        a = a - _median(a)
+    elif center != "zero":
+        raise InputError(f"center must be 'zero' or 'median', got {center!r}")
+    return float(NORMAL_MAD * _median(np.abs(a)))
+
+
+def _median(a: np.ndarray) -> float:
+    """Median of a 1-D array by partition (np.median costs ~4x more on small arrays)."""
+    k = a.size // 2
+    part = np.partition(a, (k - 1, k) if a.size % 2 == 0 else k)
+    return float(0.5 * (part[k - 1] + part[k]) if a.size % 2 == 0 else part[k])
+
+
+def bic(n: int, scale: float, n_params: int, floor: float) -> float:
+    """Bayesian information criterion of a fit with Gaussian residuals of ``scale``:
+    ``n log(max(scale, floor)^2) + n_params log n`` (the merge's model choice)."""
+    return float(n * np.log(max(scale * scale, floor * floor)) + n_params * np.log(n))
 
 
 def _canonical(v: np.ndarray) -> np.ndarray:
@@ -208,7 +257,7 @@ def _solve(
         return _levenberg_marquardt(residual_jac, np.asarray(theta0, dtype=np.float64)), 1.0
     if loss != "linear" and f_scale is None:
         r0 = residual_jac(theta0)[0]
-        f_scale = max(2.0 * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-9)
+        f_scale = max(2.0 * robust_scale(r0, center="median"), 1e-9)
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def get(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -316,7 +365,7 @@ def fit_sphere(
         c0, r0 = np.asarray(center0, dtype=np.float64).reshape(3), float(radius0)
     else:
         c0, r0 = _sphere_algebraic(x)
-    if gate is not None and _robust(np.linalg.norm(x - c0, axis=1) - r0) > gate:
+    if gate is not None and robust_scale(np.linalg.norm(x - c0, axis=1) - r0) > gate:
         return None
     theta, f = _solve(
         lambda t: _sphere_residual_jac(x, t), np.r_[c0, r0], loss, f_scale, solver=solver
@@ -391,8 +440,10 @@ def _circle_scores(y: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndar
     radii = np.sqrt(np.maximum(sol[:, 2] + cu * cu + cv * cv, 1e-24))
     du, dv = u - cu[:, None], v - cv[:, None]
     resid = np.sqrt(du * du + dv * dv) - radii[:, None]  # (np.hypot is 4x slower)
-    k = resid.shape[1] // 2  # (upper) median by partition: cheaper than np.median
-    rms = 1.4826 * np.partition(np.abs(resid), k, axis=1)[:, k]
+    # robust_scale of each direction's residuals at once (the upper median for an even
+    # count: one partition along the rows)
+    k = resid.shape[1] // 2
+    rms = NORMAL_MAD * np.partition(np.abs(resid), k, axis=1)[:, k]
     centers = cu[:, None] * e1 + cv[:, None] * e2
     return rms, centers, radii
 
@@ -537,7 +588,7 @@ def fit_cylinder(
         cost = float(np.sum(r * r))
         if best is None or cost < best[0]:
             best = (cost, theta, p0, d0, e1, e2, f, r)
-    if gate is not None and _robust(best[7]) > gate:
+    if gate is not None and robust_scale(best[7]) > gate:
         return None
     _, theta, p0, d0, e1, e2, f, _ = best
     g = d0 + theta[0] * e1 + theta[1] * e2
@@ -669,7 +720,7 @@ def fit_plane(
             )
             if two.rms < 0.3 * one.rms and _faces_overlap(x, two):
                 one = two
-        if gate is not None and _robust(one.residuals(x, bounded=False)) > gate:
+        if gate is not None and robust_scale(one.residuals(x, bounded=False)) > gate:
             return None
         return one
     x, _ = _check_spread(points, 4 if two_sided else 3, "plane", need=2)
@@ -696,7 +747,7 @@ def fit_plane(
             # rim, between the faces) are left out of the faces' fit; they still count for
             # the extent.
             r0 = fun(theta)[0]
-            keep = np.abs(r0) <= 3.0 * 1.4826 * float(np.median(np.abs(r0)))
+            keep = np.abs(r0) <= 3.0 * robust_scale(r0)
             if 4 <= keep.sum() < len(x):
                 faces = x[keep]
                 theta, f = _solve(fun, theta, loss, f_scale, solver=solver)
@@ -735,7 +786,7 @@ def fit_plane(
     if nc @ n < 0:  # keep the frame right-handed after flipping the normal
         f2 = -f2
     frame = np.column_stack([f1, f2, nc])
-    if gate is not None and _robust(r) > gate:
+    if gate is not None and robust_scale(r) > gate:
         return None
     return Primitive(
         type="plane",
@@ -841,3 +892,59 @@ def fit_primitive(points: np.typing.ArrayLike, shape: str, **kwargs) -> Primitiv
             f"unknown primitive {shape!r}: expected one of {', '.join(_FITTERS)}"
         ) from None
     return fitter(points, **kwargs)
+
+
+# --------------------------------------------------------------------------- cone
+def _cone_residual_jac(x, theta, p0, d0, e1, e2):
+    """Orthogonal distance to a cone ``radius(t) = r0 + k t`` along the axis, and its
+    Jacobian (written by hand: only used to tell a frustum from a cylinder).
+
+    ``theta = (a, b, u, v, r0, k)``: axis ``d = (d0 + a e1 + b e2)/|.|``, axis point
+    ``p = p0 + u e1 + v e2``.
+    """
+    a, b, u, v, r0, k = theta
+    gn, d, t, w, rho = _axis_coordinates(x, a, b, u, v, p0, d0, e1, e2)
+    c = 1.0 / np.sqrt(1.0 + k * k)
+    q = rho - r0 - k * t
+    we1, we2 = w @ e1, w @ e2
+    jac = np.empty((len(x), 6))
+    jac[:, 0] = c * (-(t / rho) - k) * we1 / gn
+    jac[:, 1] = c * (-(t / rho) - k) * we2 / gn
+    jac[:, 2] = c * (-we1 / rho + k * (e1 @ d))
+    jac[:, 3] = c * (-we2 / rho + k * (e2 @ d))
+    jac[:, 4] = -c
+    jac[:, 5] = -c * (t + q * k * c * c)
+    return q * c, jac
+
+
+def fit_cone(points: np.typing.ArrayLike, cylinder: Primitive) -> tuple[float, float]:
+    """Fit a cone (a frustum: radius linear along the axis) to points, from a cylinder fit.
+
+    Used to tell a bottle's conical shoulder from a cylinder: 20 Levenberg-Marquardt steps
+    of the orthogonal distances, started from ``cylinder`` (half-angle 0).
+
+    Parameters
+    ----------
+    points : array-like, shape (n_points, 3)
+    cylinder : Primitive
+        A cylinder fitted to the same points (start: its axis, centre and radius).
+
+    Returns
+    -------
+    scale : float
+        :func:`robust_scale` of the cone's residuals, metres.
+    half_angle_deg : float
+        Signed half-angle of the cone, degrees.
+    """
+    x = np.asarray(points, dtype=np.float64)
+    cyl = cylinder
+    d0 = cyl.axis
+    e1, e2 = _basis(d0)
+    p0 = cyl.center
+    theta = _levenberg_marquardt(
+        lambda t: _cone_residual_jac(x, t, p0, d0, e1, e2),
+        np.array([0.0, 0.0, 0.0, 0.0, cyl.radius, 0.0]),
+        max_iter=20,
+    )
+    r = _cone_residual_jac(x, theta, p0, d0, e1, e2)[0]
+    return robust_scale(r), float(np.degrees(np.arctan(theta[5])))

@@ -54,30 +54,15 @@ from scipy.spatial import cKDTree
 from pointshape.cloud import check_points
 from pointshape.errors import InputError
 from pointshape.primitives.fitting import (
-    _axis_coordinates,
-    _basis,
-    _levenberg_marquardt,
+    N_PARAMS,
+    bic,
+    fit_cone,
     fit_cylinder,
     fit_plane,
     fit_sphere,
+    robust_scale,
 )
 from pointshape.primitives.model import SHAPES, Primitive
-
-#: Free parameters of each shape in the BIC (a two-faced plane has one more).
-_N_PARAMS = {"sphere": 4, "cylinder": 5, "plane": 3}
-#: Gaussian consistency factor of the median absolute deviation.
-_MAD = 1.4826
-
-
-def robust_scale(r: np.ndarray) -> float:
-    """``1.4826 median |r|``: the standard deviation of zero-mean Gaussian residuals,
-    insensitive to a minority of outliers."""
-    a = np.abs(np.asarray(r, dtype=np.float64))
-    if not a.size:
-        return float("inf")
-    k = a.size // 2  # the median by partition (np.median costs ~4x more on small arrays)
-    part = np.partition(a, (k - 1, k) if a.size % 2 == 0 else k)
-    return float(_MAD * (0.5 * (part[k - 1] + part[k]) if a.size % 2 == 0 else part[k]))
 
 
 @dataclass
@@ -262,7 +247,6 @@ class PrimitiveMerger:
         plane or a sphere already fits at the noise level."""
         sub = X[self._subsample(index)]
         n = len(sub)
-        floor2 = self.noise_floor_**2
         fits: dict[str, _Fit] = {}
         order = [sh for sh in ("plane", "sphere", "cylinder") if sh in (shapes or self.shapes)]
         # The fitters' early gates are looser: concentration steps may still rescue a fit
@@ -299,9 +283,8 @@ class PrimitiveMerger:
             prim, r, scale = self._concentrate(sub, prim, gate)
             if prim is None:
                 continue
-            p = _N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
-            bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
-            fits[shape] = _Fit(prim, scale, float(bic))
+            p = N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
+            fits[shape] = _Fit(prim, scale, bic(n, scale, p, self.noise_floor_))
         return fits
 
     def _concentrate(
@@ -708,15 +691,14 @@ class PrimitiveMerger:
         n = len(sub)
         if n < 20:
             return None
-        scale_cone, half_angle = _fit_cone(sub, cyl.prim)
+        scale_cone, half_angle = fit_cone(sub, cyl.prim)
         if abs(half_angle) < self.reject_cones_deg:
             return None
         scale = robust_scale(chosen.prim.residuals(sub))
-        floor2 = self.noise_floor_**2
-        p = _N_PARAMS[chosen.prim.type] + (1 if chosen.prim.thickness else 0)
-        bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
-        bic_cone = n * np.log(max(scale_cone * scale_cone, floor2)) + 6 * np.log(n)
-        if bic_cone < bic - 10.0:
+        p = N_PARAMS[chosen.prim.type] + (1 if chosen.prim.thickness else 0)
+        bic_own = bic(n, scale, p, self.noise_floor_)
+        bic_cone = bic(n, scale_cone, N_PARAMS["cone"], self.noise_floor_)
+        if bic_cone < bic_own - 10.0:
             return (
                 f"a cone (half-angle {abs(half_angle):.0f} deg) fits better than a "
                 f"{chosen.prim.type} ({scale_cone * 1e3:.2f} vs {scale * 1e3:.2f} mm)"
@@ -786,42 +768,6 @@ class PrimitiveMerger:
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)
-
-
-def _cone_residual_jac(x, theta, p0, d0, e1, e2):
-    """Orthogonal distance to a cone ``radius(t) = r0 + k t`` along the axis, and its
-    Jacobian (written by hand: only used to tell a frustum from a cylinder).
-
-    ``theta = (a, b, u, v, r0, k)``: axis ``d = (d0 + a e1 + b e2)/|.|``, axis point
-    ``p = p0 + u e1 + v e2``.
-    """
-    a, b, u, v, r0, k = theta
-    gn, d, t, w, rho = _axis_coordinates(x, a, b, u, v, p0, d0, e1, e2)
-    c = 1.0 / np.sqrt(1.0 + k * k)
-    q = rho - r0 - k * t
-    we1, we2 = w @ e1, w @ e2
-    jac = np.empty((len(x), 6))
-    jac[:, 0] = c * (-(t / rho) - k) * we1 / gn
-    jac[:, 1] = c * (-(t / rho) - k) * we2 / gn
-    jac[:, 2] = c * (-we1 / rho + k * (e1 @ d))
-    jac[:, 3] = c * (-we2 / rho + k * (e2 @ d))
-    jac[:, 4] = -c
-    jac[:, 5] = -c * (t + q * k * c * c)
-    return q * c, jac
-
-
-def _fit_cone(x: np.ndarray, cyl: Primitive) -> tuple[float, float]:
-    """Fit a cone to ``x`` starting from a cylinder; return (robust scale, half-angle deg)."""
-    d0 = cyl.axis
-    e1, e2 = _basis(d0)
-    p0 = cyl.center
-    theta = _levenberg_marquardt(
-        lambda t: _cone_residual_jac(x, t, p0, d0, e1, e2),
-        np.array([0.0, 0.0, 0.0, 0.0, cyl.radius, 0.0]),
-        max_iter=20,
-    )
-    r = _cone_residual_jac(x, theta, p0, d0, e1, e2)[0]
-    return robust_scale(r), float(np.degrees(np.arctan(theta[5])))
 
 
 def _quadric_scale(x: np.ndarray) -> float:

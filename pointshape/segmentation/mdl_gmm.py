@@ -50,7 +50,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from pointshape.errors import InputError
 
@@ -70,6 +70,19 @@ _EMPTY_COUNT = 1e-6
 # points per block of the whole-data passes (E-step, statistics, Mahalanobis distances):
 # bounds the (K, block) and (K, block, M) temporaries at a few tens of MB for any N
 _CHUNK = 65536
+
+
+_CONTROLLER: ThreadpoolController | None = None
+
+
+def _blas_controller() -> ThreadpoolController:
+    """One threadpoolctl controller per process: ``threadpool_limits`` inspects the loaded
+    libraries on every call (~1 ms, a tenth of a 1,800-point fit's budget share);
+    ``controller.limit`` reuses that inspection (~0.03 ms)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER
 
 
 def _blocks(n: int, size: int = _CHUNK):
@@ -715,7 +728,7 @@ class MDLGaussianMixture:
         X = _check_data(X)
         # BLAS threads on matrices of a few thousand entries cost more in hand-offs than
         # they gain (up to 12x slower per EM iteration on 2 loaded cores): one thread
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas_controller().limit(limits=1, user_api="blas"):
             return self._fit(X, k0, kmin, max_iter)
 
     def _fit(self, X: np.ndarray, k0: int, kmin: int, max_iter: int) -> MDLGaussianMixture:

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pointshape.primitives.retrieval import retrieve_shapes
 
@@ -53,7 +54,16 @@ def _median_time(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
-def test_whole_retrieval_1800_points(benchmark):
+@pytest.fixture
+def one_thread():
+    """BLAS and OpenMP pinned to one thread, ours and the peers' alike (issue 11)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        yield
+
+
+def test_whole_retrieval_1800_points(benchmark, one_thread):
     X = _contact_points("wine_bottle")
     assert len(X) == 1800
     res = retrieve_shapes(X)  # warm-up: loads the classifier model
@@ -91,7 +101,7 @@ def test_whole_retrieval_1800_points(benchmark):
     assert t_ours < TARGET_S
 
 
-def test_whole_retrieval_on_every_object(benchmark):
+def test_whole_retrieval_on_every_object(benchmark, one_thread):
     """The same timing over the five shipped test objects (a table, no peer)."""
     names = ["wine_bottle", "tilted_can", "ball", "board", "ball_on_post"]
     clouds = {n: _contact_points(n) for n in names}

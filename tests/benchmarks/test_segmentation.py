@@ -9,6 +9,12 @@ one agglomerative MDL merge-down from K0 = 20, on the same 2,000-point trace.
 
 Target (issue 3): the MDL-GMM at least 5 times faster; the budget inside the whole
 tactile retrieval is about 0.15 s for 1,800 points at K0 = 20.
+
+Threads (issue 11): every timing here runs with BLAS and OpenMP pinned to one thread
+(``threadpoolctl``), ours and the peer's alike; on this shared 2-core machine the default
+threads oversubscribe and the ratio then mostly measures scikit-learn's k-means threads
+under load (the README's earlier 193x). A second peer, one scikit-learn fit at the K the
+MDL chose (no order selection), is timed in the same run.
 """
 
 from __future__ import annotations
@@ -82,7 +88,17 @@ def recording() -> np.ndarray:
     return bottle_trace(2000)
 
 
+@pytest.fixture(autouse=True)
+def one_thread():
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        yield
+
+
 def test_mdl_gmm_vs_sklearn_bic_sweep(benchmark, recording):
+    from sklearn.mixture import GaussianMixture
+
     X = recording
     gmm = benchmark.pedantic(
         lambda: MDLGaussianMixture(k0=K0).fit(X), rounds=10, iterations=1, warmup_rounds=1
@@ -94,11 +110,14 @@ def test_mdl_gmm_vs_sklearn_bic_sweep(benchmark, recording):
     peer = sklearn_bic_sweep(X, gmm.k0_)
     t_peer = time.perf_counter() - t0
     ratio = t_peer / t_ours
+    k = gmm.n_components_
+    t_one = _median_time(lambda: GaussianMixture(n_components=k, random_state=0).fit(X), 5)
     print(
-        f"\nMDL-GMM on {len(X)} points, K0={K0}: {t_ours * 1e3:.1f} ms "
+        f"\nMDL-GMM on {len(X)} points, K0={K0}, one BLAS/OpenMP thread: {t_ours * 1e3:.1f} ms "
         f"(K={gmm.n_components_}, {gmm.n_iter_} EM iterations); scikit-learn GaussianMixture "
         f"K=1..{gmm.k0_} by BIC: {t_peer * 1e3:.0f} ms (K={peer.n_components}); "
-        f"speed-up {ratio:.1f}x (target >= {MIN_SPEEDUP:g}x)"
+        f"speed-up {ratio:.1f}x (target >= {MIN_SPEEDUP:g}x); one scikit-learn fit at K={k}: "
+        f"{t_one * 1e3:.1f} ms ({t_one / t_ours:.2f}x the whole merge-down)"
     )
     assert ratio >= MIN_SPEEDUP
 

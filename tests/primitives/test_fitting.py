@@ -315,3 +315,52 @@ def test_bad_options():
         fit_cylinder(cylinder_points(), axis0=[0, 0, 0])
     with pytest.raises(InputError, match="shape \\(n_points, 3\\)"):
         fit_plane(np.zeros((10, 2)))
+
+
+# -- one robust scale and one BIC for segmentation/ and primitives/ (issue 9) ----------------
+
+
+def test_robust_scale_is_scipys_normal_mad():
+    from scipy.stats import median_abs_deviation
+
+    from pointshape.primitives.fitting import robust_scale
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 300, 301):
+        r = 0.002 + rng.standard_t(3, size=n) * 1e-3
+        assert robust_scale(r) == pytest.approx(
+            median_abs_deviation(r, scale="normal", center=lambda x, axis=None: 0.0), rel=1e-12
+        )
+        assert robust_scale(r, center="median") == pytest.approx(
+            median_abs_deviation(r, scale="normal"), rel=1e-12
+        )
+    assert robust_scale([]) == float("inf")
+    with pytest.raises(InputError, match="center"):
+        robust_scale([1.0], center="mean")
+
+
+def test_bic_formula_and_floor():
+    from pointshape.primitives.fitting import bic
+
+    assert bic(100, 0.01, 5, 1e-4) == pytest.approx(100 * np.log(1e-4) + 5 * np.log(100))
+    assert bic(100, 1e-9, 5, 1e-3) == pytest.approx(100 * np.log(1e-6) + 5 * np.log(100))
+
+
+def test_cone_fit_tells_a_frustum_from_a_cylinder():
+    from pointshape.primitives.fitting import fit_cone
+
+    rng = np.random.default_rng(4)
+    t = rng.uniform(0, 0.04, 400)
+    th = rng.uniform(0, 2 * np.pi, 400)
+    r = 0.037 - 0.55 * t  # half-angle atan(0.55) = 28.8 deg
+    pts = np.column_stack([r * np.cos(th), r * np.sin(th), t]) + rng.normal(0, 2e-4, (400, 3))
+    cyl = fit_cylinder(pts)
+    scale, half = fit_cone(pts, cyl)
+    assert abs(abs(half) - np.degrees(np.arctan(0.55))) < 1.0
+    assert scale < 4e-4 < robust_scale_of(cyl, pts)
+
+
+def robust_scale_of(prim, pts):
+    from pointshape.primitives.fitting import robust_scale
+
+    return robust_scale(prim.residuals(pts))
