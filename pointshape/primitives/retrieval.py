@@ -53,6 +53,9 @@ class ShapeRetrieval:
         Noise level (metres) the merge used.
     merger : PrimitiveMerger
         The fitted merger (``merges_``, ``rejected_``, ``groups_`` tell how it decided).
+    second_pass : dict or None
+        With ``passes=2``: points, components, primitives, merges and rejections of the
+        second pass (None when it did not run).
     """
 
     primitives: list[Primitive]
@@ -63,6 +66,7 @@ class ShapeRetrieval:
     noise: float
     merger: PrimitiveMerger | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    second_pass: dict[str, Any] | None = None
 
     @property
     def n_points(self) -> int:
@@ -208,6 +212,7 @@ def retrieve_shapes(
     random_state: int = 0,
     max_samples: int | None = 5000,
     matching: str = "fitted",
+    passes: int = 1,
 ) -> ShapeRetrieval:
     """Retrieve whole spheres, cylinders and planes from a point set.
 
@@ -238,6 +243,10 @@ def retrieve_shapes(
     matching : {"fitted", "eigen"}
         Start of each primitive's covariance matching (:func:`describe_primitive`):
         the fitted frame with the axis held (default), or the paper's eigenvectors.
+    passes : {1, 2}
+        2: the inliers that no primitive explains after the merge get a mixture and a
+        merge of their own (at the first pass's noise level) and their primitives are
+        added (a scene whose table takes most components: PCL's carton-and-bottle scan).
 
     Returns
     -------
@@ -270,6 +279,8 @@ def retrieve_shapes(
     x = _check_input(points)
     if matching not in MATCHING_STARTS:
         raise InputError(f"matching must be one of {MATCHING_STARTS}, got {matching!r}")
+    if passes not in (1, 2) or isinstance(passes, bool):
+        raise InputError(f"passes must be 1 or 2, got {passes!r}")
     if not isinstance(outliers, bool | dict):
         raise InputError(
             f"outliers must be true, false or a dict of rule parameters, got {outliers!r}"
@@ -300,19 +311,74 @@ def retrieve_shapes(
     merger.fit(x, comp)
     t3 = time.perf_counter()
     timings["merge"] = t3 - t2
+    found = list(merger.primitives_)
+    labels = merger.labels_.copy()
+    second = None
+    if passes == 2:
+        second = _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_state)
+        if second is not None:
+            sub_index, sub_merger, sub_gmm = second
+            sub_labels = sub_merger.labels_
+            labels[sub_index[sub_labels >= 0]] = sub_labels[sub_labels >= 0] + len(found)
+            k_first = int(comp.max()) + 1 if (comp >= 0).any() else 0
+            sub_comp = np.asarray(sub_gmm.labels_, dtype=np.int64)
+            comp = comp.copy()
+            comp[sub_index] = sub_comp + k_first
+            found += [
+                replace(p, components=[c + k_first for c in p.components])
+                for p in sub_merger.primitives_
+            ]
+            # largest first over both passes
+            order = sorted(range(len(found)), key=lambda i: -found[i].n_points)
+            remap = np.full(len(found) + 1, -1, dtype=np.int64)
+            remap[order] = np.arange(len(found))
+            found = [found[i] for i in order]
+            labels = remap[labels]
+        timings["second_pass"] = time.perf_counter() - t3
+    t4 = time.perf_counter()
     clf = classifier if classifier is not None else ShapeClassifier.load_default(features)
-    prims = [
-        describe_primitive(p, x[merger.labels_ == i], clf, matching)
-        for i, p in enumerate(merger.primitives_)
-    ]
-    timings["describe"] = time.perf_counter() - t3
+    prims = [describe_primitive(p, x[labels == i], clf, matching) for i, p in enumerate(found)]
+    timings["describe"] = time.perf_counter() - t4
     return ShapeRetrieval(
         primitives=prims,
-        labels_=merger.labels_.copy(),
+        labels_=labels,
         outlier_mask=mask,
         component_labels=comp,
         gmm=gmm,
         noise=merger.noise_,
         merger=merger,
         timings=timings,
+        second_pass=None
+        if second is None
+        else {
+            "n_points": int(len(second[0])),
+            "n_components": int(second[2].n_components_),
+            "n_primitives": len(second[1].primitives_),
+            "merges": [
+                {"components": m["components"], "shape": m["shape"]} for m in second[1].merges_
+            ],
+            "rejected": second[1].rejected_,
+        },
     )
+
+
+def _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_state):
+    """Mixture and merge again on the inliers no primitive explains (a scene whose table
+    took most components leaves the objects on it to a few, which span several surfaces).
+
+    Returns (their indices, the second merger, the second mixture), or None when too few
+    points are left: fewer than 100 or than ``min_fraction`` of the inliers.
+    """
+    from pointshape.segmentation.mdl_gmm import MDLGaussianMixture, min_samples_for
+
+    rest = np.flatnonzero((labels < 0) & ~mask & (comp >= 0))
+    n_inliers = int((comp >= 0).sum())
+    if len(rest) < max(100, min_samples_for(2, 3), merger.min_fraction * n_inliers):
+        return None
+    gmm = MDLGaussianMixture(k0=k0, random_state=random_state, max_samples=max_samples)
+    gmm.fit(x[rest])
+    params = dict(merge or {})
+    params.setdefault("noise", merger.noise_)  # the scene's noise level, not the leftovers'
+    sub = PrimitiveMerger(random_state=random_state, **params)
+    sub.fit(x[rest], np.asarray(gmm.labels_, dtype=np.int64))
+    return rest, sub, gmm

@@ -215,3 +215,32 @@ def test_full_wine_bottle_run_with_renders(tmp_path):
     assert {"primitives_iso.png", "primitives_front.png", "components.png"} <= names
     renders = {r["file"]: r for r in report.result["renders"]}
     assert renders["primitives_iso.png"]["n_meshes"] == 2
+
+
+def test_second_pass_finds_the_bottle_and_the_carton_on_pcls_clorox_scene(tmp_path):
+    """``--set shapes.passes=2`` on PCL's carton-and-bottle scene: the table takes most
+    components of the first mixture; the second, on what no primitive explains, gives the
+    Clorox bottle (r about 63 mm, standing on the table) and the carton's two visible sides.
+    (The detergent jug still comes out as a tilted cylinder: issue 11, not met.)"""
+    data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    next(s for s in data["steps"] if s.get("id") == "shapes")["passes"] = 2
+    pipe = parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines)
+    src = DATASETS / "pcl_clorox" / "milk_cartoon_all_small_clorox.pcd"
+    report = run_pipeline(pipe, tmp_path / "run", input_path=src)
+    prims = report.result["primitives"]
+    table = prims[0]
+    assert table["type"] == "plane" and table["n_points"] > 0.5 * report.result["n_points"]
+    upright = [
+        p for p in prims if p["type"] == "cylinder" and _angle_deg(p["axis"], table["normal"]) < 3.0
+    ]
+    assert len(upright) == 1 and abs(upright[0]["radius"] - 0.063) < 0.003
+    sides = [
+        p
+        for p in prims[1:]
+        if p["type"] == "plane"
+        and abs(_angle_deg(p["normal"], table["normal"]) - 90) < 3
+        and np.linalg.norm(np.subtract(p["center"], upright[0]["center"])) < 0.4
+    ]
+    assert len(sides) >= 2
+    assert report.result["retrieval"]["second_pass"]["n_primitives"] >= 3

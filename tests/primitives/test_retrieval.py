@@ -290,3 +290,15 @@ def replace_type(cyl, shape, pts):
 
     assert shape == "plane"
     return fit_plane(pts)
+
+
+def test_second_pass_only_adds_and_is_checked(results):
+    res, _, pts = results("tilted_can")
+    two = retrieve_shapes(pts, passes=2)
+    assert [p.type for p in two.primitives][: len(res.primitives)] == [
+        p.type for p in res.primitives
+    ]
+    assert two.labels_.shape == res.labels_.shape
+    assert set(np.unique(two.labels_)) <= set(range(-1, len(two.primitives)))
+    with pytest.raises(InputError, match="passes"):
+        retrieve_shapes(pts, passes=3)

@@ -156,6 +156,9 @@ class RetrieveShapesParams(StepParams):
         description="covariance matching from the fitted frame, axis held (fitted), or "
         "from the eigenvectors (eigen: the paper's start)",
     )
+    passes: int = Field(
+        1, ge=1, le=2, description="2: a second mixture and merge on what no primitive explains"
+    )
     outliers: OutlierRules = Field(default_factory=OutlierRules)
     merge: MergeRules = Field(default_factory=MergeRules)
     components_cloud: str | None = Field(
@@ -186,6 +189,7 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
             random_state=ctx.seed,
             max_samples=p.max_samples,
             matching=p.matching,
+            passes=p.passes,
         )
     except InputError as exc:
         raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
@@ -219,6 +223,8 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
         "rejected": res.merger.rejected_,
         "seconds": {k: round(v, 6) for k, v in res.timings.items()},
     }
+    if res.second_pass is not None:
+        ctx.result["retrieval"]["second_pass"] = res.second_pass
 
 
 # --------------------------------------------------------------------------- export_meshes
