@@ -576,6 +576,10 @@ class PrimitiveMerger:
             point_labels = self._assign(X, inlier, prims, thr)
             prims = self._drop_absorbed(X, prims, point_labels, thr)
             point_labels = self._assign(X, inlier, prims, thr)
+            joined = self._join_arcs(X, prims, point_labels)
+            if len(joined) < len(prims):
+                prims = joined
+                point_labels = self._assign(X, inlier, prims, thr)
             refit: list[Primitive] = []
             for i, p in enumerate(prims):
                 idx = np.flatnonzero(point_labels == i)
@@ -631,6 +635,79 @@ class PrimitiveMerger:
         remap[order] = np.arange(len(final))
         self.primitives_ = [final[i] for i in order]
         self.labels_ = remap[point_labels.astype(np.int64)]  # -1 stays -1 (last entry)
+
+    def _join_arcs(
+        self, X: np.ndarray, prims: list[Primitive], point_labels: np.ndarray
+    ) -> list[Primitive]:
+        """Join two spheres or two cylinders that one refit explains at the noise level.
+
+        One view of a mug's wall can come out of the agglomeration as two arcs (its outer
+        wall, and the part seen through the opening), each fitted alone with a biased radius
+        (an arc leaves radius and centre nearly undetermined: 45.0 and 41.5 mm on PCL's mug,
+        whose union fits 39.4 mm). A pair of like radii (within 15 %) and, for cylinders,
+        axes (within 10 degrees) is refitted on the union (started from the
+        larger); it replaces both when the robust scale of the union is at most
+        ``tol * noise_``, that of each part at most ``tol`` times the larger of ``noise_``
+        and the part's own fit, and the union covers enough of its surface. Pairs are tried
+        largest first until none joins.
+        """
+        tau = self.tol * self.noise_
+        prims = list(prims)
+        labels = point_labels.copy()
+        while True:
+            sizes = {i: int((labels == i).sum()) for i in range(len(prims))}
+            pairs = sorted(
+                (
+                    (i, j)
+                    for i in range(len(prims))
+                    for j in range(i + 1, len(prims))
+                    if prims[i].type == prims[j].type and prims[i].type in ("sphere", "cylinder")
+                ),
+                key=lambda ij: -(sizes[ij[0]] + sizes[ij[1]]),
+            )
+            for i, j in pairs:
+                big, small = (i, j) if sizes[i] >= sizes[j] else (j, i)
+                idx_b, idx_s = np.flatnonzero(labels == big), np.flatnonzero(labels == small)
+                if len(idx_s) < 6 or not _alike(prims[big], prims[small]):
+                    continue
+                union = np.r_[idx_b, idx_s]
+                fit_idx = self._subsample(union) if len(union) > 4 * self.max_fit_points else union
+                try:
+                    q = _refit(X[fit_idx], prims[big], None)
+                except InputError:
+                    continue
+                # each part at the noise level, the noise being the larger of the scene's
+                # and the part's own fit (stereo noise grows with depth: a mug's wall is
+                # noisier than the table that sets noise_)
+                local_b = max(self.noise_, robust_scale(prims[big].residuals(X[idx_b])))
+                local_s = max(self.noise_, robust_scale(prims[small].residuals(X[idx_s])))
+                if (
+                    robust_scale(q.residuals(X[idx_b])) > self.tol * local_b
+                    or robust_scale(q.residuals(X[idx_s])) > self.tol * local_s
+                    or robust_scale(q.residuals(X[union])) > tau
+                    or self._coverage_problem(X[union], q)
+                ):
+                    continue
+                self.merges_.append(
+                    {
+                        "components": [prims[big].components, prims[small].components],
+                        "shape": q.type,
+                        "scale": robust_scale(q.residuals(X[union])),
+                        "step": "join arcs",
+                    }
+                )
+                prims[big] = replace(
+                    q, components=sorted(prims[big].components + prims[small].components)
+                )
+                labels[labels == small] = big
+                keep = [k for k in range(len(prims)) if k != small]
+                remap = np.full(len(prims) + 1, -1, dtype=np.int64)
+                remap[keep] = np.arange(len(keep))
+                labels = remap[labels]
+                prims = [prims[k] for k in keep]
+                break
+            else:
+                return prims
 
     def _drop_absorbed(
         self,
@@ -768,6 +845,17 @@ class PrimitiveMerger:
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)
+
+
+def _alike(a: Primitive, b: Primitive, radius_ratio: float = 0.15, max_deg: float = 10.0):
+    """Radii within ``radius_ratio`` of the larger and, for cylinders, axes within
+    ``max_deg``: two arcs that may be one surface (arcs of radius 40 and 20 mm opposite
+    each other are also fitted by one 30 mm circle; they must not be joined)."""
+    if abs(a.radius - b.radius) > radius_ratio * max(a.radius, b.radius):
+        return False
+    if a.type == "cylinder":
+        return float(np.degrees(np.arccos(min(1.0, abs(float(a.axis @ b.axis)))))) <= max_deg
+    return True
 
 
 def _quadric_scale(x: np.ndarray) -> float:

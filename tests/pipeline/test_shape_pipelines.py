@@ -96,6 +96,13 @@ def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
     # is 0.0396 m
     mugs = [p for p in prims if p["type"] == "cylinder"]
     assert 1 <= len(mugs) <= 2 and len(prims) == 1 + len(mugs)
+    # issue 11: exactly one mug cylinder, within 2 mm of PCL's 39.6 mm, its axis within 3
+    # degrees of the table normal (a mug stands on its table), type and posterior agreeing
+    (mug,) = mugs
+    assert abs(mug["radius"] - 0.0396354) < 0.002
+    assert _angle_deg(mug["axis"], table["normal"]) < 3.0
+    assert max(mug["posterior"], key=mug["posterior"].get) == "cylinder"
+    assert "notes" not in mug
     for mug in mugs:
         assert _angle_deg(mug["axis"], table["normal"]) < 5.0
         assert 0.037 < mug["radius"] < 0.046

@@ -253,3 +253,33 @@ def test_decisions_on_a_subset_final_fits_on_every_point():
     assert p.n_points > 0.95 * len(x) and m.labels_.shape == (len(x),)
     with pytest.raises(InputError, match="max_points"):
         PrimitiveMerger(max_points=50).fit(x, labels)
+
+
+def _arc(rng, radius, lo, hi, n=400, noise=1e-3):
+    th = rng.uniform(lo, hi, n)
+    z = rng.uniform(0, 0.1, n)
+    pts = np.column_stack([radius * np.cos(th), radius * np.sin(th), z])
+    return pts + rng.normal(scale=noise, size=pts.shape)
+
+
+def _joined(parts, noise=1e-3):
+    from pointshape.primitives.fitting import fit_cylinder
+
+    m = PrimitiveMerger(min_cylinder_coverage=0.2, noise=noise)
+    m._rng, m.noise_, m.noise_floor_, m.merges_ = np.random.default_rng(0), noise, 2e-4, []
+    x = np.vstack(parts)
+    labels = np.repeat(np.arange(len(parts)), [len(p) for p in parts])
+    prims = [fit_cylinder(p, solver="fast") for p in parts]
+    return m, m._join_arcs(x, prims, labels)
+
+
+def test_two_arcs_of_one_cylinder_are_joined():
+    """Two arcs of one wall, each fitted alone (PCL's mug: 45.0 and 41.5 mm, the union
+    39.4 mm), are refitted as one cylinder; two coaxial cylinders of other radii are not."""
+    rng = np.random.default_rng(11)
+    m, prims = _joined([_arc(rng, 0.04, 0.0, 0.9), _arc(rng, 0.04, 3.2, 4.1, noise=1.5e-3)])
+    assert len(prims) == 1 and abs(prims[0].radius - 0.04) < 1e-3
+    assert _angle_deg(prims[0].axis, [0, 0, 1]) < 2.0
+    assert m.merges_[-1]["step"] == "join arcs"
+    m, prims = _joined([_arc(rng, 0.04, 0.0, 2.0), _arc(rng, 0.02, 3.2, 5.0)])
+    assert len(prims) == 2 and not m.merges_
