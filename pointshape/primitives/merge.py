@@ -54,6 +54,7 @@ from scipy.spatial import cKDTree
 from pointshape.cloud import check_points
 from pointshape.errors import InputError
 from pointshape.primitives.fitting import (
+    LOSSES,
     N_PARAMS,
     bic,
     fit_cone,
@@ -63,6 +64,57 @@ from pointshape.primitives.fitting import (
     robust_scale,
 )
 from pointshape.primitives.model import SHAPES, Primitive
+
+
+@dataclass(frozen=True)
+class Bound:
+    """Allowed values of one numeric parameter: ``lo < v`` (``lo <= v`` when ``lo_closed``),
+    ``v <= hi``, an integer when ``integer``, None allowed when ``optional``."""
+
+    lo: float
+    hi: float | None = None
+    lo_closed: bool = True
+    hi_open: bool = False
+    integer: bool = False
+    optional: bool = False
+
+    def text(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        lo = f"{'>=' if self.lo_closed else '>'} {self.lo:g}"
+        hi = "" if self.hi is None else f" and {'<' if self.hi_open else '<='} {self.hi:g}"
+        return f"{kind} {lo}{hi}" + (" or None" if self.optional else "")
+
+    def check(self, name: str, v) -> None:
+        if v is None and self.optional:
+            return
+        ok = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+        ok = ok and bool(np.isfinite(v)) and (not self.integer or int(v) == v)
+        ok = ok and (v >= self.lo if self.lo_closed else v > self.lo)
+        if ok and self.hi is not None:
+            ok = v < self.hi if self.hi_open else v <= self.hi
+        if not ok:
+            raise InputError(f"{name} must be {self.text()}, got {v!r}")
+
+
+#: The bounds of :class:`PrimitiveMerger`'s numeric parameters, written once: the merger
+#: checks them, and the pipeline step's ``merge:`` block is validated by the merger itself.
+PARAMETER_BOUNDS: dict[str, Bound] = {
+    "noise": Bound(0, 1, lo_closed=False, optional=True),
+    "noise_floor": Bound(0, 1, lo_closed=False),
+    "tol": Bound(0, 100, lo_closed=False),
+    "point_tol": Bound(0, 100, lo_closed=False),
+    "min_points": Bound(6, 1_000_000, integer=True),
+    "min_fraction": Bound(0, 1, hi_open=True),
+    "min_sphere_coverage": Bound(0, 1, hi_open=True),
+    "min_cylinder_coverage": Bound(0, 1, hi_open=True),
+    "reject_cones_deg": Bound(0, 90, lo_closed=False, optional=True),
+    "n_neighbors": Bound(1, 100, integer=True),
+    "min_shared": Bound(1, 10_000, integer=True),
+    "max_fit_points": Bound(20, 1_000_000, integer=True),
+    "max_points": Bound(100, integer=True, optional=True),
+    "n_directions": Bound(1, 10_000, integer=True),
+    "n_refine": Bound(1, 10, integer=True),
+}
 
 
 @dataclass
@@ -197,35 +249,10 @@ class PrimitiveMerger:
         bad = [s for s in shapes if s not in SHAPES]
         if bad or not shapes:
             raise InputError(f"shapes must be a non-empty subset of {SHAPES}, got {self.shapes!r}")
-        if self.noise is not None and not (np.isfinite(self.noise) and self.noise > 0):
-            raise InputError(
-                f"noise must be a positive number of metres or None, got {self.noise!r}"
-            )
-        for name in ("noise_floor", "tol", "point_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be positive, got {v!r}")
-        for name in ("min_fraction", "min_sphere_coverage", "min_cylinder_coverage"):
-            v = getattr(self, name)
-            if not (0 <= v < 1):
-                raise InputError(f"{name} must be in [0, 1), got {v!r}")
-        for name, lo in (
-            ("min_points", 6),
-            ("n_neighbors", 1),
-            ("min_shared", 1),
-            ("max_fit_points", 20),
-            ("n_directions", 1),
-            ("n_refine", 1),
-        ):
-            v = getattr(self, name)
-            if int(v) != v or v < lo:
-                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
-        if self.max_points is not None and (
-            int(self.max_points) != self.max_points or self.max_points < 100
-        ):
-            raise InputError(
-                f"max_points must be an integer >= 100 or None, got {self.max_points!r}"
-            )
+        if self.loss not in LOSSES:
+            raise InputError(f"loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
+        for name, bound in PARAMETER_BOUNDS.items():
+            bound.check(name, getattr(self, name))
 
     # ------------------------------------------------------------------ fitting
     def _subsample(self, index: np.ndarray) -> np.ndarray:

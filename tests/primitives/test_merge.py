@@ -283,3 +283,30 @@ def test_two_arcs_of_one_cylinder_are_joined():
     assert m.merges_[-1]["step"] == "join arcs"
     m, prims = _joined([_arc(rng, 0.04, 0.0, 2.0), _arc(rng, 0.02, 3.2, 5.0)])
     assert len(prims) == 2 and not m.merges_
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("tol", 0.0),
+        ("tol", 101.0),
+        ("min_fraction", 1.0),
+        ("reject_cones_deg", 95.0),
+        ("n_refine", 11),
+        ("min_points", 5),
+        ("max_points", 50),
+        ("noise", -1e-3),
+    ],
+)
+def test_bounds_are_written_once(name, value):
+    """The merger and the pipeline step reject the same values (issue 9: they had drifted:
+    the step refused reject_cones_deg=95, the merger took it)."""
+    from pydantic import ValidationError
+
+    from pointshape.pipeline.steps.shape import MergeRules
+
+    x = ball()
+    with pytest.raises(InputError, match=name):
+        PrimitiveMerger(**{name: value}).fit(x, np.zeros(len(x), dtype=int))
+    with pytest.raises(ValidationError, match=name):
+        MergeRules(**{name: value})

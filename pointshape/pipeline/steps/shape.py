@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import StepParams, register_step
@@ -109,36 +109,49 @@ class OutlierRules(BaseModel):
 
 
 class MergeRules(BaseModel):
-    """Parameters of :class:`pointshape.primitives.merge.PrimitiveMerger`."""
+    """Parameters of :class:`pointshape.primitives.merge.PrimitiveMerger`.
+
+    Their bounds are written once, in ``pointshape.primitives.merge.PARAMETER_BOUNDS``: the
+    validator below hands the block to the merger's own check.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
     shapes: list[Literal["sphere", "cylinder", "plane"]] = Field(
         default_factory=lambda: ["sphere", "cylinder", "plane"], min_length=1
     )
-    noise: float | None = Field(None, gt=0, le=1, description="m; None: estimated")
-    noise_floor: float = Field(2e-4, gt=0, le=1, description="m")
-    tol: float = Field(3.0, gt=0, le=100, description="fit at the noise: scale <= tol*noise")
-    point_tol: float = Field(4.0, gt=0, le=100, description="point of a primitive: <= this*noise")
-    min_points: int = Field(20, ge=6, le=1_000_000)
-    min_fraction: float = Field(0.06, ge=0, lt=1)
-    min_sphere_coverage: float = Field(0.2, ge=0, lt=1)
-    min_cylinder_coverage: float = Field(0.3, ge=0, lt=1)
+    noise: float | None = Field(None, description="m; None: estimated")
+    noise_floor: float = Field(2e-4, description="m")
+    tol: float = Field(3.0, description="fit at the noise: scale <= tol*noise")
+    point_tol: float = Field(4.0, description="point of a primitive: <= this*noise")
+    min_points: int = 20
+    min_fraction: float = 0.06
+    min_sphere_coverage: float = 0.2
+    min_cylinder_coverage: float = 0.3
     reject_cones_deg: float | None = Field(
         10.0,
-        gt=0,
-        le=90,
         description="no primitive where a cone of this half-angle fits "
         "clearly better (a bottle's shoulder); null: off",
     )
-    n_neighbors: int = Field(8, ge=1, le=100)
-    min_shared: int = Field(3, ge=1, le=10_000)
-    max_fit_points: int = Field(300, ge=20, le=1_000_000)
+    n_neighbors: int = 8
+    min_shared: int = 3
+    max_fit_points: int = 300
     max_points: int | None = Field(
-        5000, ge=100, description="steps 1-4 decide on a subset of this size (None: all)"
+        5000, description="steps 1-4 decide on a subset of this size (None: all)"
     )
-    n_refine: int = Field(2, ge=1, le=10)
+    n_refine: int = 2
     loss: Literal["linear", "soft_l1", "huber", "cauchy"] = "soft_l1"
+
+    @model_validator(mode="after")
+    def _bounds(self) -> MergeRules:
+        from pointshape.errors import InputError
+        from pointshape.primitives.merge import PrimitiveMerger
+
+        try:
+            PrimitiveMerger(**(self.model_dump() | {"shapes": tuple(self.shapes)}))._validate()
+        except InputError as exc:
+            raise ValueError(str(exc)) from None
+        return self
 
 
 class RetrieveShapesParams(StepParams):
