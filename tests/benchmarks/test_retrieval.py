@@ -57,6 +57,7 @@ def _median_time(fn, repeats: int) -> float:
 @pytest.fixture
 def one_thread():
     """BLAS and OpenMP pinned to one thread, ours and the peers' alike (issue 11)."""
+    import sklearn.mixture  # noqa: F401  (its OpenMP runtime must be loaded to be limited)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):

@@ -90,6 +90,7 @@ def recording() -> np.ndarray:
 
 @pytest.fixture(autouse=True)
 def one_thread():
+    import sklearn.mixture  # noqa: F401  (its OpenMP runtime must be loaded to be limited)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
