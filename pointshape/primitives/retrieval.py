@@ -379,6 +379,9 @@ def _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_s
     gmm.fit(x[rest])
     params = dict(merge or {})
     params.setdefault("noise", merger.noise_)  # the scene's noise level, not the leftovers'
+    # the smallest primitive is a share of the scene's inliers, not of the leftovers
+    params["min_points"] = merger._min_count(comp)
+    params["min_fraction"] = 0.0
     sub = PrimitiveMerger(random_state=random_state, **params)
     sub.fit(x[rest], np.asarray(gmm.labels_, dtype=np.int64))
     return rest, sub, gmm
