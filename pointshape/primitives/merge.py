@@ -54,30 +54,67 @@ from scipy.spatial import cKDTree
 from pointshape.cloud import check_points
 from pointshape.errors import InputError
 from pointshape.primitives.fitting import (
-    _axis_coordinates,
-    _basis,
-    _levenberg_marquardt,
+    LOSSES,
+    N_PARAMS,
+    bic,
+    fit_cone,
     fit_cylinder,
     fit_plane,
     fit_sphere,
+    robust_scale,
 )
 from pointshape.primitives.model import SHAPES, Primitive
 
-#: Free parameters of each shape in the BIC (a two-faced plane has one more).
-_N_PARAMS = {"sphere": 4, "cylinder": 5, "plane": 3}
-#: Gaussian consistency factor of the median absolute deviation.
-_MAD = 1.4826
+
+@dataclass(frozen=True)
+class Bound:
+    """Allowed values of one numeric parameter: ``lo < v`` (``lo <= v`` when ``lo_closed``),
+    ``v <= hi``, an integer when ``integer``, None allowed when ``optional``."""
+
+    lo: float
+    hi: float | None = None
+    lo_closed: bool = True
+    hi_open: bool = False
+    integer: bool = False
+    optional: bool = False
+
+    def text(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        lo = f"{'>=' if self.lo_closed else '>'} {self.lo:g}"
+        hi = "" if self.hi is None else f" and {'<' if self.hi_open else '<='} {self.hi:g}"
+        return f"{kind} {lo}{hi}" + (" or None" if self.optional else "")
+
+    def check(self, name: str, v) -> None:
+        if v is None and self.optional:
+            return
+        ok = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+        ok = ok and bool(np.isfinite(v)) and (not self.integer or int(v) == v)
+        ok = ok and (v >= self.lo if self.lo_closed else v > self.lo)
+        if ok and self.hi is not None:
+            ok = v < self.hi if self.hi_open else v <= self.hi
+        if not ok:
+            raise InputError(f"{name} must be {self.text()}, got {v!r}")
 
 
-def robust_scale(r: np.ndarray) -> float:
-    """``1.4826 median |r|``: the standard deviation of zero-mean Gaussian residuals,
-    insensitive to a minority of outliers."""
-    a = np.abs(np.asarray(r, dtype=np.float64))
-    if not a.size:
-        return float("inf")
-    k = a.size // 2  # the median by partition (np.median costs ~4x more on small arrays)
-    part = np.partition(a, (k - 1, k) if a.size % 2 == 0 else k)
-    return float(_MAD * (0.5 * (part[k - 1] + part[k]) if a.size % 2 == 0 else part[k]))
+#: The bounds of :class:`PrimitiveMerger`'s numeric parameters, written once: the merger
+#: checks them, and the pipeline step's ``merge:`` block is validated by the merger itself.
+PARAMETER_BOUNDS: dict[str, Bound] = {
+    "noise": Bound(0, 1, lo_closed=False, optional=True),
+    "noise_floor": Bound(0, 1, lo_closed=False),
+    "tol": Bound(0, 100, lo_closed=False),
+    "point_tol": Bound(0, 100, lo_closed=False),
+    "min_points": Bound(6, 1_000_000, integer=True),
+    "min_fraction": Bound(0, 1, hi_open=True),
+    "min_sphere_coverage": Bound(0, 1, hi_open=True),
+    "min_cylinder_coverage": Bound(0, 1, hi_open=True),
+    "reject_cones_deg": Bound(0, 90, lo_closed=False, optional=True),
+    "n_neighbors": Bound(1, 100, integer=True),
+    "min_shared": Bound(1, 10_000, integer=True),
+    "max_fit_points": Bound(20, 1_000_000, integer=True),
+    "max_points": Bound(100, integer=True, optional=True),
+    "n_directions": Bound(1, 10_000, integer=True),
+    "n_refine": Bound(1, 10, integer=True),
+}
 
 
 @dataclass
@@ -133,6 +170,11 @@ class PrimitiveMerger:
         Fewest graph edges between two components for them to be neighbours.
     max_fit_points : int
         Unions larger than this are subsampled (seeded) for the trial fits.
+    max_points : int or None
+        With more points than this, the noise level, the agglomeration and the choice
+        of shapes are decided on a seeded random subset of this size; the reassignment
+        and the least-squares refits of step 5 always use every point (so their cost,
+        and nothing else, grows with the number of points). ``None``: all points.
     n_directions : int
         Candidate axis directions searched by each trial cylinder fit.
     n_refine : int
@@ -176,6 +218,7 @@ class PrimitiveMerger:
         n_neighbors: int = 8,
         min_shared: int = 3,
         max_fit_points: int = 300,
+        max_points: int | None = 5000,
         n_directions: int = 48,
         n_refine: int = 2,
         loss: str = "soft_l1",
@@ -194,6 +237,7 @@ class PrimitiveMerger:
         self.n_neighbors = n_neighbors
         self.min_shared = min_shared
         self.max_fit_points = max_fit_points
+        self.max_points = max_points
         self.n_directions = n_directions
         self.n_refine = n_refine
         self.loss = loss
@@ -205,29 +249,10 @@ class PrimitiveMerger:
         bad = [s for s in shapes if s not in SHAPES]
         if bad or not shapes:
             raise InputError(f"shapes must be a non-empty subset of {SHAPES}, got {self.shapes!r}")
-        if self.noise is not None and not (np.isfinite(self.noise) and self.noise > 0):
-            raise InputError(
-                f"noise must be a positive number of metres or None, got {self.noise!r}"
-            )
-        for name in ("noise_floor", "tol", "point_tol"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be positive, got {v!r}")
-        for name in ("min_fraction", "min_sphere_coverage", "min_cylinder_coverage"):
-            v = getattr(self, name)
-            if not (0 <= v < 1):
-                raise InputError(f"{name} must be in [0, 1), got {v!r}")
-        for name, lo in (
-            ("min_points", 6),
-            ("n_neighbors", 1),
-            ("min_shared", 1),
-            ("max_fit_points", 20),
-            ("n_directions", 1),
-            ("n_refine", 1),
-        ):
-            v = getattr(self, name)
-            if int(v) != v or v < lo:
-                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if self.loss not in LOSSES:
+            raise InputError(f"loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
+        for name, bound in PARAMETER_BOUNDS.items():
+            bound.check(name, getattr(self, name))
 
     # ------------------------------------------------------------------ fitting
     def _subsample(self, index: np.ndarray) -> np.ndarray:
@@ -249,7 +274,6 @@ class PrimitiveMerger:
         plane or a sphere already fits at the noise level."""
         sub = X[self._subsample(index)]
         n = len(sub)
-        floor2 = self.noise_floor_**2
         fits: dict[str, _Fit] = {}
         order = [sh for sh in ("plane", "sphere", "cylinder") if sh in (shapes or self.shapes)]
         # The fitters' early gates are looser: concentration steps may still rescue a fit
@@ -286,9 +310,8 @@ class PrimitiveMerger:
             prim, r, scale = self._concentrate(sub, prim, gate)
             if prim is None:
                 continue
-            p = _N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
-            bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
-            fits[shape] = _Fit(prim, scale, float(bic))
+            p = N_PARAMS[shape] + (1 if shape == "plane" and prim.thickness else 0)
+            fits[shape] = _Fit(prim, scale, bic(n, scale, p, self.noise_floor_))
         return fits
 
     def _concentrate(
@@ -358,6 +381,11 @@ class PrimitiveMerger:
     def fit(self, X: np.typing.ArrayLike, component_labels: np.typing.ArrayLike) -> PrimitiveMerger:
         """Merge the components of ``X`` into primitives.
 
+        The steps of the module docstring, in order. With more than ``max_points``
+        points, steps 1-4 (noise, adjacency, agglomeration, choice of shapes) decide on a
+        seeded random subset of ``max_points`` points; step 5 (reassignment, trimming and
+        the least-squares refits) uses every point.
+
         Parameters
         ----------
         X : array-like, shape (n_points, 3)
@@ -368,6 +396,25 @@ class PrimitiveMerger:
         -------
         self
         """
+        X, labels = self._check_fit_input(X, component_labels)
+        self._rng = np.random.default_rng(self.random_state)
+        self.noise_floor_ = float(self.noise_floor)
+        self.noise_ = float(self.noise) if self.noise is not None else 0.0  # until estimated
+        self.merges_: list[dict] = []
+        self.rejected_: list[dict] = []
+        self.n_evaluations_ = 0
+        sub = self._decision_subset(len(X))
+        xs, ls = X[sub], labels[sub]
+        groups = self._initial_groups(xs, ls)
+        self.noise_ = self._estimate_noise(xs, groups)
+        tau = self.tol * self.noise_
+        groups = self._agglomerate(xs, ls, groups, tau)
+        self.groups_ = sorted(sorted(g.components) for g in groups.values())
+        prims = self._select_primitives(xs, groups, self._min_count(ls), tau)
+        self._refine(X, labels, prims, self._min_count(labels))
+        return self
+
+    def _check_fit_input(self, X, component_labels) -> tuple[np.ndarray, np.ndarray]:
         self._validate()
         X = check_points(X, min_points=1)
         labels = np.asarray(component_labels)
@@ -375,15 +422,23 @@ class PrimitiveMerger:
             raise InputError(
                 f"Expected component_labels of shape ({len(X)},), got shape {labels.shape}"
             )
-        labels = labels.astype(np.int64)
-        self._rng = np.random.default_rng(self.random_state)
-        self.noise_floor_ = float(self.noise_floor)
-        self.noise_ = float(self.noise) if self.noise is not None else 0.0  # until estimated
+        return X, labels.astype(np.int64)
+
+    def _decision_subset(self, n: int) -> np.ndarray | slice:
+        """All points, or a seeded random subset of ``max_points`` (sorted) above that."""
+        if self.max_points is None or n <= self.max_points:
+            return slice(None)
+        return np.sort(self._rng.choice(n, int(self.max_points), replace=False))
+
+    def _min_count(self, labels: np.ndarray) -> int:
+        """Fewest points of a primitive among these labelled points."""
+        return max(self.min_points, int(np.ceil(self.min_fraction * int((labels >= 0).sum()))))
+
+    def _initial_groups(self, X: np.ndarray, labels: np.ndarray) -> dict[int, _Group]:
+        """One group per component, with sphere and plane trial fits."""
         shapes = tuple(self.shapes)
-        inlier = labels >= 0
-        n_inliers = int(inlier.sum())
         groups: dict[int, _Group] = {}
-        for c in (int(c) for c in np.unique(labels[inlier])):
+        for c in (int(c) for c in np.unique(labels[labels >= 0])):
             idx = np.flatnonzero(labels == c)
             g = _Group(idx, [c])
             if len(idx) >= 6:
@@ -396,15 +451,17 @@ class PrimitiveMerger:
                     shapes=tuple(sh for sh in shapes if sh != "cylinder") or ("cylinder",),
                 )
             groups[c] = g
+        return groups
 
-        # 1. noise level: per component the best of a local quadric, a sphere and a plane;
-        #    components those fit badly (rings around a cylinder) also get a cylinder.
+    def _estimate_noise(self, X: np.ndarray, groups: dict[int, _Group]) -> float:
+        """Step 1: per component the best of a local quadric, a sphere and a plane;
+        components those fit badly (rings around a cylinder) also get a cylinder."""
         best = {
             c: min([_quadric_scale(X[g.index])] + [f.scale for f in g.fits.values()])
             for c, g in groups.items()
             if len(g.index) >= 10
         }
-        if best and "cylinder" in shapes:
+        if best and "cylinder" in self.shapes:
             low = float(np.percentile(list(best.values()), 25))
             for c in [c for c, b in best.items() if b > 1.5 * low]:
                 cyl = self._fit(X, groups[c].index, [], shapes=("cylinder",))
@@ -416,15 +473,13 @@ class PrimitiveMerger:
             noise = float(np.median(list(best.values())))
         else:
             noise = self.noise_floor_
-        self.noise_ = max(noise, self.noise_floor_)
-        tau = self.tol * self.noise_
+        return max(noise, self.noise_floor_)
 
-        # 2. adjacency of components through the kNN graph of the inlier points
-        adjacency = self._adjacency(X, labels, inlier)
-
-        # 3. greedy agglomeration, best first
-        self.merges_: list[dict] = []
-        self.n_evaluations_ = 0
+    def _agglomerate(
+        self, X: np.ndarray, labels: np.ndarray, groups: dict[int, _Group], tau: float
+    ) -> dict[int, _Group]:
+        """Steps 2-3: greedy merging of neighbouring groups, best first."""
+        adjacency = self._adjacency(X, labels, labels >= 0)
         # A rejected pair is tried again only once one side has grown by half.
         rejected: dict[tuple[int, int], tuple[int, int]] = {}
         proxy: dict[tuple[int, int], float] = {}
@@ -462,7 +517,7 @@ class PrimitiveMerger:
                 merged_pair = (a, b, ev)
                 break
             if merged_pair is None:
-                break
+                return groups
             a, b, (scale_u, shape, fits) = merged_pair
             ga, gb = groups[a], groups[b]
             self.merges_.append(
@@ -474,12 +529,11 @@ class PrimitiveMerger:
             )
             groups[a] = _Group(np.r_[ga.index, gb.index], ga.components + gb.components, fits)
             del groups[b]
-            new_adj = set()
-            for p, q in adjacency:
-                p2, q2 = (a if p == b else p), (a if q == b else q)
-                if p2 != q2:
-                    new_adj.add((min(p2, q2), max(p2, q2)))
-            adjacency = new_adj
+            adjacency = {
+                (min(p2, q2), max(p2, q2))
+                for p2, q2 in ((a if p == b else p, a if q == b else q) for p, q in adjacency)
+                if p2 != q2
+            }
             rejected = {
                 (a if p == b else p, a if q == b else q): v
                 for (p, q), v in rejected.items()
@@ -487,24 +541,24 @@ class PrimitiveMerger:
             }
             rejected = {(min(k), max(k)): v for k, v in rejected.items() if k[0] != k[1]}
             proxy = {k: v for k, v in proxy.items() if a not in k and b not in k}
-        self.groups_ = sorted(sorted(g.components) for g in groups.values())
 
-        # 4. groups that make primitives: all shapes, best by BIC
-        min_n = max(self.min_points, int(np.ceil(self.min_fraction * n_inliers)))
+    def _select_primitives(
+        self, X: np.ndarray, groups: dict[int, _Group], min_n: int, tau: float
+    ) -> list[Primitive]:
+        """Step 4: the groups that make primitives, each with its best shape by BIC that
+        fits at the noise level and covers enough of its surface."""
         prims: list[Primitive] = []
-        self.rejected_: list[dict] = []
         for g in groups.values():
             chosen, reasons = None, []
             if len(g.index) < min_n:
                 reasons.append(f"{len(g.index)} points < {min_n}")
             else:
-                missing = tuple(sh for sh in shapes if sh not in g.fits)
+                missing = tuple(sh for sh in self.shapes if sh not in g.fits)
                 if missing:
                     g.fits.update(
                         self._fit(X, g.index, self._axis_hints(g), shapes=missing, gate=4.0 * tau)
                     )
-                # The best shape by BIC that fits at the noise level and covers enough of
-                # its surface (a wavy depth scan of a wall may prefer a huge cylinder).
+                # (a wavy depth scan of a wall may prefer a huge cylinder: coverage)
                 for f in sorted(g.fits.values(), key=lambda f: f.bic):
                     if f.scale > tau:
                         reasons.append(
@@ -532,24 +586,40 @@ class PrimitiveMerger:
                 continue
             prims.append(replace(chosen.prim, components=sorted(g.components)))
         prims.sort(key=lambda p: -p.n_points)
+        return prims
 
-        # 5. reassignment, extent trimming and robust refits
+    def _refine(
+        self, X: np.ndarray, labels: np.ndarray, prims: list[Primitive], min_n: int
+    ) -> None:
+        """Step 5, on every point: reassignment, extent trimming and least-squares refits
+        (plain, then the robust ``loss`` in the last round); sets ``primitives_`` and
+        ``labels_``."""
+        inlier = labels >= 0
         thr = self.point_tol * self.noise_
         for rnd in range(self.n_refine):
             if not prims:
                 break
-            last = rnd == self.n_refine - 1  # plain fast fits first, the robust loss last
+            last = rnd == self.n_refine - 1
             point_labels = self._assign(X, inlier, prims, thr)
             prims = self._drop_absorbed(X, prims, point_labels, thr)
             point_labels = self._assign(X, inlier, prims, thr)
+            joined = self._join_arcs(X, prims, point_labels)
+            if len(joined) < len(prims):
+                prims = joined
+                point_labels = self._assign(X, inlier, prims, thr)
             refit: list[Primitive] = []
             for i, p in enumerate(prims):
                 idx = np.flatnonzero(point_labels == i)
                 idx = idx[_trim_extent(X[idx], p, thr)]
                 q = None
                 if len(idx) >= min_n:
+                    fit_idx = idx
+                    if not last and self.max_points is not None and len(idx) > self.max_points:
+                        # the plain rounds only move the primitive to its points: a seeded
+                        # subset is enough; the last (robust) refit uses every point
+                        fit_idx = np.sort(self._rng.choice(idx, self.max_points, replace=False))
                     try:
-                        q = _refit(X[idx], p, self.loss if last else None)
+                        q = _refit(X[fit_idx], p, self.loss if last else None)
                     except InputError:
                         q = None
                 if q is None:
@@ -592,7 +662,79 @@ class PrimitiveMerger:
         remap[order] = np.arange(len(final))
         self.primitives_ = [final[i] for i in order]
         self.labels_ = remap[point_labels.astype(np.int64)]  # -1 stays -1 (last entry)
-        return self
+
+    def _join_arcs(
+        self, X: np.ndarray, prims: list[Primitive], point_labels: np.ndarray
+    ) -> list[Primitive]:
+        """Join two spheres or two cylinders that one refit explains at the noise level.
+
+        One view of a mug's wall can come out of the agglomeration as two arcs (its outer
+        wall, and the part seen through the opening), each fitted alone with a biased radius
+        (an arc leaves radius and centre nearly undetermined: 45.0 and 41.5 mm on PCL's mug,
+        whose union fits 39.4 mm). A pair of like radii (within 15 %) and, for cylinders,
+        axes (within 10 degrees) is refitted on the union (started from the
+        larger); it replaces both when the robust scale of the union is at most
+        ``tol * noise_``, that of each part at most ``tol`` times the larger of ``noise_``
+        and the part's own fit, and the union covers enough of its surface. Pairs are tried
+        largest first until none joins.
+        """
+        tau = self.tol * self.noise_
+        prims = list(prims)
+        labels = point_labels.copy()
+        while True:
+            sizes = {i: int((labels == i).sum()) for i in range(len(prims))}
+            pairs = sorted(
+                (
+                    (i, j)
+                    for i in range(len(prims))
+                    for j in range(i + 1, len(prims))
+                    if prims[i].type == prims[j].type and prims[i].type in ("sphere", "cylinder")
+                ),
+                key=lambda ij: -(sizes[ij[0]] + sizes[ij[1]]),
+            )
+            for i, j in pairs:
+                big, small = (i, j) if sizes[i] >= sizes[j] else (j, i)
+                idx_b, idx_s = np.flatnonzero(labels == big), np.flatnonzero(labels == small)
+                if len(idx_s) < 6 or not _alike(prims[big], prims[small]):
+                    continue
+                union = np.r_[idx_b, idx_s]
+                fit_idx = self._subsample(union) if len(union) > 4 * self.max_fit_points else union
+                try:
+                    q = _refit(X[fit_idx], prims[big], None)
+                except InputError:
+                    continue
+                # each part at the noise level, the noise being the larger of the scene's
+                # and the part's own fit (stereo noise grows with depth: a mug's wall is
+                # noisier than the table that sets noise_)
+                local_b = max(self.noise_, robust_scale(prims[big].residuals(X[idx_b])))
+                local_s = max(self.noise_, robust_scale(prims[small].residuals(X[idx_s])))
+                if (
+                    robust_scale(q.residuals(X[idx_b])) > self.tol * local_b
+                    or robust_scale(q.residuals(X[idx_s])) > self.tol * local_s
+                    or robust_scale(q.residuals(X[union])) > tau
+                    or self._coverage_problem(X[union], q)
+                ):
+                    continue
+                self.merges_.append(
+                    {
+                        "components": [prims[big].components, prims[small].components],
+                        "shape": q.type,
+                        "scale": robust_scale(q.residuals(X[union])),
+                        "step": "join arcs",
+                    }
+                )
+                prims[big] = replace(
+                    q, components=sorted(prims[big].components + prims[small].components)
+                )
+                labels[labels == small] = big
+                keep = [k for k in range(len(prims)) if k != small]
+                remap = np.full(len(prims) + 1, -1, dtype=np.int64)
+                remap[keep] = np.arange(len(keep))
+                labels = remap[labels]
+                prims = [prims[k] for k in keep]
+                break
+            else:
+                return prims
 
     def _drop_absorbed(
         self,
@@ -653,15 +795,14 @@ class PrimitiveMerger:
         n = len(sub)
         if n < 20:
             return None
-        scale_cone, half_angle = _fit_cone(sub, cyl.prim)
+        scale_cone, half_angle = fit_cone(sub, cyl.prim)
         if abs(half_angle) < self.reject_cones_deg:
             return None
         scale = robust_scale(chosen.prim.residuals(sub))
-        floor2 = self.noise_floor_**2
-        p = _N_PARAMS[chosen.prim.type] + (1 if chosen.prim.thickness else 0)
-        bic = n * np.log(max(scale * scale, floor2)) + p * np.log(n)
-        bic_cone = n * np.log(max(scale_cone * scale_cone, floor2)) + 6 * np.log(n)
-        if bic_cone < bic - 10.0:
+        p = N_PARAMS[chosen.prim.type] + (1 if chosen.prim.thickness else 0)
+        bic_own = bic(n, scale, p, self.noise_floor_)
+        bic_cone = bic(n, scale_cone, N_PARAMS["cone"], self.noise_floor_)
+        if bic_cone < bic_own - 10.0:
             return (
                 f"a cone (half-angle {abs(half_angle):.0f} deg) fits better than a "
                 f"{chosen.prim.type} ({scale_cone * 1e3:.2f} vs {scale * 1e3:.2f} mm)"
@@ -725,51 +866,23 @@ class PrimitiveMerger:
         primitive can grow along its surface; :func:`_trim_extent` then cuts off what is
         not contiguous.
         """
-        dist = np.column_stack(
-            [
-                np.minimum(np.abs(p.residuals(X)), np.abs(_extended(p, 3.0 * thr).residuals(X)))
-                for p in prims
-            ]
-        )
+        # the extended surface contains the primitive's own (an open tube made longer), so
+        # its distance is never larger: one residual per primitive is enough
+        dist = np.column_stack([np.abs(_extended(p, 3.0 * thr).residuals(X)) for p in prims])
         out = np.argmin(dist, axis=1)
         ok = inlier & (dist[np.arange(len(X)), out] <= thr)
         return np.where(ok, out, -1).astype(np.int64)
 
 
-def _cone_residual_jac(x, theta, p0, d0, e1, e2):
-    """Orthogonal distance to a cone ``radius(t) = r0 + k t`` along the axis, and its
-    Jacobian (written by hand: only used to tell a frustum from a cylinder).
-
-    ``theta = (a, b, u, v, r0, k)``: axis ``d = (d0 + a e1 + b e2)/|.|``, axis point
-    ``p = p0 + u e1 + v e2``.
-    """
-    a, b, u, v, r0, k = theta
-    gn, d, t, w, rho = _axis_coordinates(x, a, b, u, v, p0, d0, e1, e2)
-    c = 1.0 / np.sqrt(1.0 + k * k)
-    q = rho - r0 - k * t
-    we1, we2 = w @ e1, w @ e2
-    jac = np.empty((len(x), 6))
-    jac[:, 0] = c * (-(t / rho) - k) * we1 / gn
-    jac[:, 1] = c * (-(t / rho) - k) * we2 / gn
-    jac[:, 2] = c * (-we1 / rho + k * (e1 @ d))
-    jac[:, 3] = c * (-we2 / rho + k * (e2 @ d))
-    jac[:, 4] = -c
-    jac[:, 5] = -c * (t + q * k * c * c)
-    return q * c, jac
-
-
-def _fit_cone(x: np.ndarray, cyl: Primitive) -> tuple[float, float]:
-    """Fit a cone to ``x`` starting from a cylinder; return (robust scale, half-angle deg)."""
-    d0 = cyl.axis
-    e1, e2 = _basis(d0)
-    p0 = cyl.center
-    theta = _levenberg_marquardt(
-        lambda t: _cone_residual_jac(x, t, p0, d0, e1, e2),
-        np.array([0.0, 0.0, 0.0, 0.0, cyl.radius, 0.0]),
-        max_iter=20,
-    )
-    r = _cone_residual_jac(x, theta, p0, d0, e1, e2)[0]
-    return robust_scale(r), float(np.degrees(np.arctan(theta[5])))
+def _alike(a: Primitive, b: Primitive, radius_ratio: float = 0.15, max_deg: float = 10.0):
+    """Radii within ``radius_ratio`` of the larger and, for cylinders, axes within
+    ``max_deg``: two arcs that may be one surface (arcs of radius 40 and 20 mm opposite
+    each other are also fitted by one 30 mm circle; they must not be joined)."""
+    if abs(a.radius - b.radius) > radius_ratio * max(a.radius, b.radius):
+        return False
+    if a.type == "cylinder":
+        return float(np.degrees(np.arccos(min(1.0, abs(float(a.axis @ b.axis)))))) <= max_deg
+    return True
 
 
 def _quadric_scale(x: np.ndarray) -> float:

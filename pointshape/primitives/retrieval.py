@@ -53,6 +53,9 @@ class ShapeRetrieval:
         Noise level (metres) the merge used.
     merger : PrimitiveMerger
         The fitted merger (``merges_``, ``rejected_``, ``groups_`` tell how it decided).
+    second_pass : dict or None
+        With ``passes=2``: points, components, primitives, merges and rejections of the
+        second pass (None when it did not run).
     """
 
     primitives: list[Primitive]
@@ -63,6 +66,7 @@ class ShapeRetrieval:
     noise: float
     merger: PrimitiveMerger | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    second_pass: dict[str, Any] | None = None
 
     @property
     def n_points(self) -> int:
@@ -102,7 +106,43 @@ def _check_input(points: np.typing.ArrayLike) -> np.ndarray:
     return x
 
 
-def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> Primitive:
+#: Where the covariance matching of a primitive starts (``retrieve_shapes(matching=...)``).
+MATCHING_STARTS = ("fitted", "eigen")
+
+
+def _fitted_start(prim: Primitive) -> tuple[np.ndarray, np.ndarray]:
+    """The primitive's frame as a proper rotation, and its scales (r, r, h) / (a, b, 0)."""
+    R = np.array(prim.frame, dtype=np.float64)
+    if np.linalg.det(R) < 0:
+        R[:, 0] = -R[:, 0]
+    if prim.type == "cylinder":
+        scale = np.array([prim.radius, prim.radius, max(prim.height or 0.0, 1e-9)])
+    elif prim.type == "plane" and prim.extent is not None:
+        scale = np.array([max(prim.extent[0], 1e-9), max(prim.extent[1], 1e-9), 0.0])
+    else:
+        scale = np.full(3, max(prim.radius or 1.0, 1e-9))
+    return R, scale
+
+
+def _posterior_note(prim: Primitive, posterior: dict[str, float]) -> list[str]:
+    """Why ``type`` and the classifier's most probable class differ, when they do."""
+    if not posterior:
+        return []
+    top = max(posterior, key=posterior.get)
+    if top == prim.type:
+        return []
+    return [
+        f"posterior prefers {top} ({posterior[top]:.3f} vs {posterior.get(prim.type, 0.0):.3f}"
+        f" for {prim.type}): the classifier sees only the covariance of these points (paper "
+        "IV-A), which for a partial view of a surface (one side of a cylinder, a patch) looks "
+        f"like another shape; type is the least-squares fit that explains the points at the "
+        f"noise level (rms {prim.rms * 1e3:.2f} mm)"
+    ]
+
+
+def describe_primitive(
+    prim: Primitive, points: np.ndarray, classifier=None, matching: str = "fitted"
+) -> Primitive:
     """Add the classifier posterior and the covariance matching to a fitted primitive.
 
     Parameters
@@ -113,15 +153,25 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
         Its points.
     classifier : ShapeClassifier, optional
         Gives ``posterior``; left empty when None or when the points cannot be classified.
+    matching : {"fitted", "eigen"}
+        Start of the covariance matching of the primitive's own type. ``"fitted"``
+        (default): from the fitted frame and sizes, the axis (cylinder) or normal (plane)
+        held and the angle about it matched, so ``rotation[:, 2]`` is the fitted axis and
+        the Euler angles tell the same story as ``axis``. ``"eigen"``: the paper's
+        eigenvector start with all three angles free (on partial views its third column
+        can be tens of degrees from the least-squares axis).
 
     Returns
     -------
     Primitive
-        With ``posterior``, ``distances`` (Förstner distances to the three ideal shapes),
-        and ``rotation``, ``euler_zyx``, ``scale`` of the match to its own type.
+        With ``posterior``, ``distances`` (Förstner distances to the three ideal shapes, the
+        paper's d_Psi, from the eigenvector start), ``rotation``, ``euler_zyx``, ``scale`` of
+        the match to its own type, and ``notes`` (why type and posterior differ, if they do).
     """
-    from pointshape.primitives.matching import match_all
+    from pointshape.primitives.matching import match_all, match_covariance
 
+    if matching not in MATCHING_STARTS:
+        raise InputError(f"matching must be one of {MATCHING_STARTS}, got {matching!r}")
     posterior: dict[str, float] = {}
     if classifier is not None:
         try:
@@ -129,13 +179,17 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
             posterior = {c: float(p) for c, p in zip(classifier.classes_, post, strict=True)}
         except InputError:
             posterior = {}
+    notes = _posterior_note(prim, posterior)
     try:
         # population covariance, as the features and the ideal covariances (sum / N):
         # np.cov's N - 1 would inflate every scale by sqrt(N / (N - 1))
-        matches = match_all(np.cov(points.T, bias=True))
+        cov = np.cov(points.T, bias=True)
+        matches = match_all(cov)
+        own = matches[prim.type]
+        if matching == "fitted" and prim.type != "sphere":
+            own = match_covariance(cov, prim.type, init=_fitted_start(prim), rotation="about_axis")
     except InputError:
-        return replace(prim, posterior=posterior)
-    own = matches[prim.type]
+        return replace(prim, posterior=posterior, notes=notes)
     return replace(
         prim,
         posterior=posterior,
@@ -143,6 +197,7 @@ def describe_primitive(prim: Primitive, points: np.ndarray, classifier=None) -> 
         rotation=np.asarray(own.rotation),
         euler_zyx=np.asarray(own.euler_zyx),
         scale=np.asarray(own.scale),
+        notes=notes,
     )
 
 
@@ -155,6 +210,9 @@ def retrieve_shapes(
     merge: dict[str, Any] | None = None,
     classifier=None,
     random_state: int = 0,
+    max_samples: int | None = 5000,
+    matching: str = "fitted",
+    passes: int = 1,
 ) -> ShapeRetrieval:
     """Retrieve whole spheres, cylinders and planes from a point set.
 
@@ -177,6 +235,18 @@ def retrieve_shapes(
         Default: ``ShapeClassifier.load_default(features)``.
     random_state : int
         Seed of every random step.
+    max_samples : int or None
+        The mixture is fitted to at most this many points (a seeded random subset in
+        time order; every point then gets its component from one E-step), and the
+        merge decides on at most ``merge["max_points"]`` (5,000 by default); the final
+        least-squares fits use every point. ``None``: EM on all points.
+    matching : {"fitted", "eigen"}
+        Start of each primitive's covariance matching (:func:`describe_primitive`):
+        the fitted frame with the axis held (default), or the paper's eigenvectors.
+    passes : {1, 2}
+        2: the inliers that no primitive explains after the merge get a mixture and a
+        merge of their own (at the first pass's noise level) and their primitives are
+        added (a scene whose table takes most components: PCL's carton-and-bottle scan).
 
     Returns
     -------
@@ -207,13 +277,17 @@ def retrieve_shapes(
     from pointshape.segmentation.outliers import mixture_outliers
 
     x = _check_input(points)
+    if matching not in MATCHING_STARTS:
+        raise InputError(f"matching must be one of {MATCHING_STARTS}, got {matching!r}")
+    if passes not in (1, 2) or isinstance(passes, bool):
+        raise InputError(f"passes must be 1 or 2, got {passes!r}")
     if not isinstance(outliers, bool | dict):
         raise InputError(
             f"outliers must be true, false or a dict of rule parameters, got {outliers!r}"
         )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    gmm = MDLGaussianMixture(k0=k0, random_state=random_state).fit(x)
+    gmm = MDLGaussianMixture(k0=k0, random_state=random_state, max_samples=max_samples).fit(x)
     t1 = time.perf_counter()
     timings["gmm"] = t1 - t0
     if outliers is False:
@@ -221,7 +295,10 @@ def retrieve_shapes(
     else:
         kwargs = outliers if isinstance(outliers, dict) else {}
         try:
-            mask = np.asarray(mixture_outliers(gmm, x, **kwargs), dtype=bool)
+            mask = np.asarray(
+                mixture_outliers(gmm, x, responsibilities=gmm.responsibilities_, **kwargs),
+                dtype=bool,
+            )
         except TypeError as exc:
             raise InputError(f"outliers: {exc}") from None
     comp = np.where(mask, -1, np.asarray(gmm.labels_, dtype=np.int64))
@@ -234,18 +311,77 @@ def retrieve_shapes(
     merger.fit(x, comp)
     t3 = time.perf_counter()
     timings["merge"] = t3 - t2
+    found = list(merger.primitives_)
+    labels = merger.labels_.copy()
+    second = None
+    if passes == 2:
+        second = _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_state)
+        if second is not None:
+            sub_index, sub_merger, sub_gmm = second
+            sub_labels = sub_merger.labels_
+            labels[sub_index[sub_labels >= 0]] = sub_labels[sub_labels >= 0] + len(found)
+            k_first = int(comp.max()) + 1 if (comp >= 0).any() else 0
+            sub_comp = np.asarray(sub_gmm.labels_, dtype=np.int64)
+            comp = comp.copy()
+            comp[sub_index] = sub_comp + k_first
+            found += [
+                replace(p, components=[c + k_first for c in p.components])
+                for p in sub_merger.primitives_
+            ]
+            # largest first over both passes
+            order = sorted(range(len(found)), key=lambda i: -found[i].n_points)
+            remap = np.full(len(found) + 1, -1, dtype=np.int64)
+            remap[order] = np.arange(len(found))
+            found = [found[i] for i in order]
+            labels = remap[labels]
+        timings["second_pass"] = time.perf_counter() - t3
+    t4 = time.perf_counter()
     clf = classifier if classifier is not None else ShapeClassifier.load_default(features)
-    prims = [
-        describe_primitive(p, x[merger.labels_ == i], clf) for i, p in enumerate(merger.primitives_)
-    ]
-    timings["describe"] = time.perf_counter() - t3
+    prims = [describe_primitive(p, x[labels == i], clf, matching) for i, p in enumerate(found)]
+    timings["describe"] = time.perf_counter() - t4
     return ShapeRetrieval(
         primitives=prims,
-        labels_=merger.labels_.copy(),
+        labels_=labels,
         outlier_mask=mask,
         component_labels=comp,
         gmm=gmm,
         noise=merger.noise_,
         merger=merger,
         timings=timings,
+        second_pass=None
+        if second is None
+        else {
+            "n_points": int(len(second[0])),
+            "n_components": int(second[2].n_components_),
+            "n_primitives": len(second[1].primitives_),
+            "merges": [
+                {"components": m["components"], "shape": m["shape"]} for m in second[1].merges_
+            ],
+            "rejected": second[1].rejected_,
+        },
     )
+
+
+def _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_state):
+    """Mixture and merge again on the inliers no primitive explains (a scene whose table
+    took most components leaves the objects on it to a few, which span several surfaces).
+
+    Returns (their indices, the second merger, the second mixture), or None when too few
+    points are left: fewer than 100 or than ``min_fraction`` of the inliers.
+    """
+    from pointshape.segmentation.mdl_gmm import MDLGaussianMixture, min_samples_for
+
+    rest = np.flatnonzero((labels < 0) & ~mask & (comp >= 0))
+    n_inliers = int((comp >= 0).sum())
+    if len(rest) < max(100, min_samples_for(2, 3), merger.min_fraction * n_inliers):
+        return None
+    gmm = MDLGaussianMixture(k0=k0, random_state=random_state, max_samples=max_samples)
+    gmm.fit(x[rest])
+    params = dict(merge or {})
+    params.setdefault("noise", merger.noise_)  # the scene's noise level, not the leftovers'
+    # the smallest primitive is a share of the scene's inliers, not of the leftovers
+    params["min_points"] = merger._min_count(comp)
+    params["min_fraction"] = 0.0
+    sub = PrimitiveMerger(random_state=random_state, **params)
+    sub.fit(x[rest], np.asarray(gmm.labels_, dtype=np.int64))
+    return rest, sub, gmm

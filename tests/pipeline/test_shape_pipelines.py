@@ -96,6 +96,13 @@ def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
     # is 0.0396 m
     mugs = [p for p in prims if p["type"] == "cylinder"]
     assert 1 <= len(mugs) <= 2 and len(prims) == 1 + len(mugs)
+    # issue 11: exactly one mug cylinder, within 2 mm of PCL's 39.6 mm, its axis within 3
+    # degrees of the table normal (a mug stands on its table), type and posterior agreeing
+    (mug,) = mugs
+    assert abs(mug["radius"] - 0.0396354) < 0.002
+    assert _angle_deg(mug["axis"], table["normal"]) < 3.0
+    assert max(mug["posterior"], key=mug["posterior"].get) == "cylinder"
+    assert "notes" not in mug
     for mug in mugs:
         assert _angle_deg(mug["axis"], table["normal"]) < 5.0
         assert 0.037 < mug["radius"] < 0.046
@@ -117,6 +124,28 @@ def test_cloud_shape_pipeline_on_the_pcl_mug_scene(tmp_path):
         assert p["height"] == pytest.approx(t.max() - t.min(), abs=1e-4)
     assert report.result["n_points_read"] == 209280
     assert 3000 < report.result["n_points"] < 6000  # crop + 8 mm voxels
+    # the data-derived crop cuts exactly what PCL's pass-through (z in [0, 1.5] m) cuts
+    assert report.result["n_points_background"] == 209280 - 139897
+
+
+def test_cloud_shape_defaults_on_a_scan_looking_along_minus_z(tmp_path):
+    """pyRANSAC-3D's box scan (z < 0 in its camera frame) runs with the defaults: no fixed
+    crop box; its three visible faces come out as three near-perpendicular planes, one
+    of them Open3D's dominant plane (datasets/pyransac3d/SOURCE.md)."""
+    report = run_pipeline(
+        without_renders("cloud_shape.yaml"),
+        tmp_path / "run",
+        input_path=DATASETS / "pyransac3d" / "caixa.ply",
+    )
+    assert report.result["n_points_background"] == 0
+    planes = [p for p in report.result["primitives"] if p["type"] == "plane"]
+    faces = sorted(planes, key=lambda p: -p["n_points"])[:3]
+    assert all(f["n_points"] > 1000 for f in faces)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert abs(_angle_deg(faces[i]["normal"], faces[j]["normal"]) - 90) < 10
+    assert min(_angle_deg(f["normal"], [0.719, -0.248, 0.6493]) for f in faces) < 2.0
+    assert not [p for p in report.result["primitives"] if p["type"] != "plane"]
 
 
 def test_read_cloud_units_and_crop(tmp_path):
@@ -148,8 +177,13 @@ def test_bad_input_and_config(tmp_path):
     with pytest.raises(DataFormatError, match="file not found"):
         run_pipeline(pipe, tmp_path / "a", input_path=tmp_path / "in" / "missing.pcd")
     np.savetxt(tmp_path / "in" / "far.xyz", np.full((50, 3), 5.0))
+    # PCL's pass-through, now an option (the default crop is the depth gap)
+    data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    data["steps"][0].update(crop_min=[-10, -10, 0], crop_max=[10, 10, 1.5])
+    boxed = parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines)
     with pytest.raises(DataFormatError, match="no point inside the crop box"):
-        run_pipeline(pipe, tmp_path / "b", input_path=tmp_path / "in" / "far.xyz")
+        run_pipeline(boxed, tmp_path / "b", input_path=tmp_path / "in" / "far.xyz")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
@@ -188,3 +222,32 @@ def test_full_wine_bottle_run_with_renders(tmp_path):
     assert {"primitives_iso.png", "primitives_front.png", "components.png"} <= names
     renders = {r["file"]: r for r in report.result["renders"]}
     assert renders["primitives_iso.png"]["n_meshes"] == 2
+
+
+def test_second_pass_finds_the_bottle_and_the_carton_on_pcls_clorox_scene(tmp_path):
+    """``--set shapes.passes=2`` on PCL's carton-and-bottle scene: the table takes most
+    components of the first mixture; the second, on what no primitive explains, gives the
+    Clorox bottle (r about 63 mm, standing on the table) and the carton's two visible sides.
+    (The detergent jug still comes out as a tilted cylinder: issue 11, not met.)"""
+    data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    next(s for s in data["steps"] if s.get("id") == "shapes")["passes"] = 2
+    pipe = parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines)
+    src = DATASETS / "pcl_clorox" / "milk_cartoon_all_small_clorox.pcd"
+    report = run_pipeline(pipe, tmp_path / "run", input_path=src)
+    prims = report.result["primitives"]
+    table = prims[0]
+    assert table["type"] == "plane" and table["n_points"] > 0.5 * report.result["n_points"]
+    upright = [
+        p for p in prims if p["type"] == "cylinder" and _angle_deg(p["axis"], table["normal"]) < 3.0
+    ]
+    assert len(upright) == 1 and abs(upright[0]["radius"] - 0.063) < 0.003
+    sides = [
+        p
+        for p in prims[1:]
+        if p["type"] == "plane"
+        and abs(_angle_deg(p["normal"], table["normal"]) - 90) < 3
+        and np.linalg.norm(np.subtract(p["center"], upright[0]["center"])) < 0.4
+    ]
+    assert len(sides) >= 2
+    assert report.result["retrieval"]["second_pass"]["n_primitives"] >= 3

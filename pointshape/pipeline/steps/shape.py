@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import StepParams, register_step
@@ -30,6 +30,13 @@ class ReadCloudParams(StepParams):
     )
     crop_max: list[float] | None = Field(
         None, min_length=3, max_length=3, description="keep points <= this corner (m)"
+    )
+    background_gap: float | None = Field(
+        None,
+        gt=0,
+        le=10,
+        description="drop what lies behind the first empty depth gap of this many metres "
+        "from the sensor (data-derived crop; None: off)",
     )
     voxel_size: float | None = Field(
         None, gt=0, le=10, description="Open3D voxel_down_sample edge, m (None: keep all)"
@@ -67,6 +74,11 @@ def read_cloud(ctx: RunContext, p: ReadCloudParams) -> None:
             f"{pts.max(axis=0).round(3).tolist()}",
             path=path,
         )
+    if p.background_gap is not None:
+        from pointshape.segmentation.depth import foreground_mask
+
+        keep[keep] = foreground_mask(pts[keep], gap=p.background_gap)
+        ctx.result["n_points_background"] = int(len(pts) - keep.sum())
     pcd = to_cloud(pts[keep], **{k: v[keep] for k, v in attrs.items()})
     if p.voxel_size is not None:
         pcd = pcd.voxel_down_sample(p.voxel_size)
@@ -97,33 +109,49 @@ class OutlierRules(BaseModel):
 
 
 class MergeRules(BaseModel):
-    """Parameters of :class:`pointshape.primitives.merge.PrimitiveMerger`."""
+    """Parameters of :class:`pointshape.primitives.merge.PrimitiveMerger`.
+
+    Their bounds are written once, in ``pointshape.primitives.merge.PARAMETER_BOUNDS``: the
+    validator below hands the block to the merger's own check.
+    """
 
     model_config = ConfigDict(extra="forbid")
 
     shapes: list[Literal["sphere", "cylinder", "plane"]] = Field(
         default_factory=lambda: ["sphere", "cylinder", "plane"], min_length=1
     )
-    noise: float | None = Field(None, gt=0, le=1, description="m; None: estimated")
-    noise_floor: float = Field(2e-4, gt=0, le=1, description="m")
-    tol: float = Field(3.0, gt=0, le=100, description="fit at the noise: scale <= tol*noise")
-    point_tol: float = Field(4.0, gt=0, le=100, description="point of a primitive: <= this*noise")
-    min_points: int = Field(20, ge=6, le=1_000_000)
-    min_fraction: float = Field(0.06, ge=0, lt=1)
-    min_sphere_coverage: float = Field(0.2, ge=0, lt=1)
-    min_cylinder_coverage: float = Field(0.3, ge=0, lt=1)
+    noise: float | None = Field(None, description="m; None: estimated")
+    noise_floor: float = Field(2e-4, description="m")
+    tol: float = Field(3.0, description="fit at the noise: scale <= tol*noise")
+    point_tol: float = Field(4.0, description="point of a primitive: <= this*noise")
+    min_points: int = 20
+    min_fraction: float = 0.06
+    min_sphere_coverage: float = 0.2
+    min_cylinder_coverage: float = 0.3
     reject_cones_deg: float | None = Field(
         10.0,
-        gt=0,
-        le=90,
         description="no primitive where a cone of this half-angle fits "
         "clearly better (a bottle's shoulder); null: off",
     )
-    n_neighbors: int = Field(8, ge=1, le=100)
-    min_shared: int = Field(3, ge=1, le=10_000)
-    max_fit_points: int = Field(300, ge=20, le=1_000_000)
-    n_refine: int = Field(2, ge=1, le=10)
+    n_neighbors: int = 8
+    min_shared: int = 3
+    max_fit_points: int = 300
+    max_points: int | None = Field(
+        5000, description="steps 1-4 decide on a subset of this size (None: all)"
+    )
+    n_refine: int = 2
     loss: Literal["linear", "soft_l1", "huber", "cauchy"] = "soft_l1"
+
+    @model_validator(mode="after")
+    def _bounds(self) -> MergeRules:
+        from pointshape.errors import InputError
+        from pointshape.primitives.merge import PrimitiveMerger
+
+        try:
+            PrimitiveMerger(**(self.model_dump() | {"shapes": tuple(self.shapes)}))._validate()
+        except InputError as exc:
+            raise ValueError(str(exc)) from None
+        return self
 
 
 class RetrieveShapesParams(StepParams):
@@ -132,7 +160,18 @@ class RetrieveShapesParams(StepParams):
     op: Literal["retrieve_shapes"] = "retrieve_shapes"
     cloud: str = Field("points", min_length=1)
     k0: int = Field(20, ge=1, le=200, description="initial number of Gaussians")
+    max_samples: int | None = Field(
+        5000, ge=10, description="EM on at most this many points (None: all)"
+    )
     features: Literal["paper", "extended"] = "extended"
+    matching: Literal["fitted", "eigen"] = Field(
+        "fitted",
+        description="covariance matching from the fitted frame, axis held (fitted), or "
+        "from the eigenvectors (eigen: the paper's start)",
+    )
+    passes: int = Field(
+        1, ge=1, le=2, description="2: a second mixture and merge on what no primitive explains"
+    )
     outliers: OutlierRules = Field(default_factory=OutlierRules)
     merge: MergeRules = Field(default_factory=MergeRules)
     components_cloud: str | None = Field(
@@ -161,6 +200,9 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
             outliers=outliers,
             merge=p.merge.model_dump() | {"shapes": tuple(p.merge.shapes)},
             random_state=ctx.seed,
+            max_samples=p.max_samples,
+            matching=p.matching,
+            passes=p.passes,
         )
     except InputError as exc:
         raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
@@ -194,6 +236,8 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
         "rejected": res.merger.rejected_,
         "seconds": {k: round(v, 6) for k, v in res.timings.items()},
     }
+    if res.second_pass is not None:
+        ctx.result["retrieval"]["second_pass"] = res.second_pass
 
 
 # --------------------------------------------------------------------------- export_meshes
