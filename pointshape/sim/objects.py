@@ -910,3 +910,134 @@ def resolve_object(name_or_path: str | Path) -> Path:
         f"{name_or_path}: no such object file"
         + (f"; known objects: {', '.join(known)}" if known else "")
     )
+
+
+# ------------------------------------------------------------------ back from truth.json
+
+
+def _truth_vec(entry: dict[str, Any], key: str, where: str, shape: tuple[int, ...] = (3,)):
+    if key not in entry:
+        raise ConfigError(f"{where}: missing key {key!r}")
+    try:
+        v = np.asarray(entry[key], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}.{key}: expected numbers, got {entry[key]!r}") from None
+    if v.shape != shape or not np.isfinite(v).all():
+        raise ConfigError(
+            f"{where}.{key}: expected finite numbers of shape {shape}, got {entry[key]!r}"
+        )
+    return v
+
+
+def _truth_len(entry: dict[str, Any], key: str, where: str) -> float:
+    v = float(_truth_vec(entry, key, where, ()))
+    if not 0.0 < v <= MAX_LENGTH_M:
+        raise ConfigError(f"{where}.{key}: expected a length in (0, {MAX_LENGTH_M}] m, got {v:g}")
+    return v
+
+
+def primitive_from_truth(entry: Any, where: str = "primitive") -> Primitive:
+    """Rebuild a world-frame primitive from its ``truth.json`` entry (:meth:`Primitive.truth`).
+
+    The entry holds what the solid needs (its :meth:`~Primitive.sdf`); what only the
+    exploration uses (explored ranges, a torus's unexplored margins) is set to the whole
+    surface.
+
+    Raises
+    ------
+    ConfigError
+        A missing or malformed key, named as ``where.key``.
+    """
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(entry).__name__}")
+    kind = entry.get("type")
+    name = str(entry.get("name", kind))
+    common = (name, bool(entry.get("retrievable", kind in RETRIEVABLE_TYPES)), None)
+    if kind in ("cylinder", "frustum"):
+        center = _truth_vec(entry, "center", where)
+        axis = _unit(_truth_vec(entry, "axis", where))
+        height = _truth_len(entry, "height", where)
+        if kind == "cylinder":
+            return Cylinder(
+                *common, center, axis, height, (0.0, 1.0), _truth_len(entry, "radius", where)
+            )
+        return Frustum(
+            *common,
+            center,
+            axis,
+            height,
+            (0.0, 1.0),
+            _truth_len(entry, "radius_bottom", where),
+            _truth_len(entry, "radius_top", where),
+        )
+    if kind == "sphere":
+        return Sphere(
+            *common,
+            _truth_vec(entry, "center", where),
+            _truth_len(entry, "radius", where),
+            np.array([0.0, 0.0, 1.0]),
+            (0.0, 180.0),
+        )
+    if kind == "torus":
+        return TorusSegment(
+            *common,
+            _truth_vec(entry, "center", where),
+            _unit(_truth_vec(entry, "axis", where)),
+            _unit(_truth_vec(entry, "arc_mid", where)),
+            _truth_len(entry, "major_radius", where),
+            _truth_len(entry, "minor_radius", where),
+            float(_truth_vec(entry, "arc_deg", where, ())),
+            0.0,
+        )
+    if kind == "box":
+        R = _truth_vec(entry, "rotation", where, (3, 3))
+        return Box(*common, _truth_vec(entry, "center", where), R, _truth_vec(entry, "size", where))
+    if kind == "plane":
+        axes = _truth_vec(entry, "extent_axes", where, (2, 3))
+        ext = _truth_vec(entry, "extent", where, (2,))
+        return Plane(
+            *common,
+            _truth_vec(entry, "center", where),
+            _unit(_truth_vec(entry, "normal", where)),
+            _unit(axes[0]),
+            (float(ext[0]), float(ext[1])),
+            _truth_len(entry, "thickness", where),
+            0.25,
+        )
+    raise ConfigError(
+        f"{where}.type: expected one of cylinder, frustum, sphere, torus, box, plane, got {kind!r}"
+    )
+
+
+def object_from_truth(truth: Any, source: str = "truth.json") -> SimObject:
+    """The simulated object of a ``truth.json`` (tactile: top-level ``primitives``; stereo
+    scene: ``object.primitives``), world frame, metres.
+
+    Raises
+    ------
+    ConfigError
+        No primitives, or a malformed one; messages start with ``source``.
+    """
+    if not isinstance(truth, dict):
+        raise ConfigError(f"{source}: expected a JSON object, got {type(truth).__name__}")
+    holder = truth if "primitives" in truth else truth.get("object")
+    if not isinstance(holder, dict) or not isinstance(holder.get("primitives"), list):
+        raise ConfigError(
+            f"{source}: no 'primitives' list (expected a simulator truth.json: top-level "
+            "'primitives', or 'object.primitives' of a stereo scene)"
+        )
+    prims = holder["primitives"]
+    if not prims:
+        raise ConfigError(f"{source}: primitives: the list is empty")
+    key = "primitives" if holder is truth else "object.primitives"
+    built = [primitive_from_truth(p, f"{source}: {key}.{i}") for i, p in enumerate(prims)]
+    name = truth.get("object") if isinstance(truth.get("object"), str) else holder.get("name")
+    t2w = truth.get("tracker2world")
+    return SimObject(
+        str(name or "object"),
+        built,
+        check_transform(t2w) if t2w is not None else np.eye(4),
+        ExplorationConfig(),
+        NoiseConfig(),
+        Path(source) if not source.startswith("<") else None,
+    )
