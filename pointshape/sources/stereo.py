@@ -25,6 +25,7 @@ Disparity maps are float32 arrays in pixels with NaN where there is no estimate.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -36,15 +37,20 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_BLOCK_SIZE",
+    "DEFAULT_SIGMA_DISPARITY_PX",
+    "RayBundle",
     "cloud_from_disparity",
     "compute_disparity",
     "depth_from_disparity",
+    "depth_sigma",
     "disparity_errors",
     "fill_disparity_holes",
     "horopter_disparity",
     "horopter_mask",
     "num_disparities_for",
     "points_from_disparity",
+    "rays_from_disparity",
+    "rig_file_has_pose",
     "segment_image",
     "stereobm_reference",
 ]
@@ -637,3 +643,126 @@ def disparity_errors(disparity: np.ndarray, ground_truth: np.ndarray) -> dict[st
         "mae": float(err.mean()) if err.size else math.nan,
         "n_known": n,
     }
+
+
+# --- rays for fusion ------------------------------------------------------------------------
+
+#: Default disparity uncertainty (1 sigma, pixels) of the SGBM matcher with its
+#: sub-pixel refinement, for :func:`rays_from_disparity` (docs/fusion.md).
+DEFAULT_SIGMA_DISPARITY_PX = 0.25
+
+
+@dataclass(frozen=True)
+class RayBundle:
+    """Stereo evidence for fusion: rays from the camera centre to the 3-D points.
+
+    Attributes
+    ----------
+    origins : ndarray, shape (n, 3)
+        Ray start (the left camera centre), world frame, metres.
+    endpoints : ndarray, shape (n, 3)
+        The 3-D point of each ray, world frame, metres.
+    sigma_depth : ndarray, shape (n,)
+        Standard deviation of the endpoint's distance along its ray, metres:
+        :math:`\\sigma_z \\, r / z` with :math:`\\sigma_z = z^2 \\sigma_d / (f B)`.
+    """
+
+    origins: np.ndarray
+    endpoints: np.ndarray
+    sigma_depth: np.ndarray
+
+    def __post_init__(self) -> None:
+        o = np.asarray(self.origins, dtype=np.float64).reshape(-1, 3)
+        e = np.asarray(self.endpoints, dtype=np.float64).reshape(-1, 3)
+        s = np.asarray(self.sigma_depth, dtype=np.float64).reshape(-1)
+        if o.shape[0] == 1 and e.shape[0] != 1:
+            o = np.broadcast_to(o, e.shape)
+        if not (o.shape == e.shape and s.shape == (e.shape[0],)):
+            raise InputError(
+                f"Expected origins and endpoints of shape (n, 3) and sigma_depth of shape "
+                f"(n,), got {o.shape}, {e.shape}, {s.shape}"
+            )
+        if not (np.all(np.isfinite(o)) and np.all(np.isfinite(e)) and np.all(np.isfinite(s))):
+            raise InputError("rays contain NaN or inf")
+        if np.any(s <= 0):
+            raise InputError(f"sigma_depth must be > 0 m, got minimum {float(s.min()):g}")
+        object.__setattr__(self, "origins", o)
+        object.__setattr__(self, "endpoints", e)
+        object.__setattr__(self, "sigma_depth", s)
+
+    def __len__(self) -> int:
+        return int(self.endpoints.shape[0])
+
+
+def depth_sigma(depth_m: np.ndarray, focal_px: float, baseline_m: float, sigma_d_px: float):
+    """Depth uncertainty of stereo, :math:`\\sigma_z = z^2 \\sigma_d / (f B)` (metres)."""
+    if not (sigma_d_px > 0 and focal_px > 0 and baseline_m > 0):
+        raise InputError(
+            f"sigma_d_px, focal_px and baseline_m must be > 0, got {sigma_d_px}, "
+            f"{focal_px}, {baseline_m}"
+        )
+    z = np.asarray(depth_m, dtype=np.float64)
+    return z * z * float(sigma_d_px) / (float(focal_px) * float(baseline_m))
+
+
+def rays_from_disparity(
+    disparity: np.ndarray,
+    rig: StereoRig,
+    sigma_d_px: float = DEFAULT_SIGMA_DISPARITY_PX,
+    mask: np.ndarray | None = None,
+    min_depth_m: float = 0.0,
+    max_depth_m: float = math.inf,
+) -> RayBundle:
+    """A :class:`RayBundle` from a disparity map: one ray per known pixel, world frame.
+
+    The rays start at the left camera centre (``rig.camera_left2world``); each endpoint
+    is the pixel's 3-D point (:func:`points_from_disparity`), and its uncertainty along
+    the ray comes from the disparity's, :math:`\\sigma_z = z^2 \\sigma_d / (f B)` with the
+    rectified focal length ``f`` and baseline ``B``, times ``r / z`` (range over depth).
+
+    Parameters
+    ----------
+    disparity : ndarray, shape (h, w)
+        Of the rectified pair of ``rig``.
+    rig : StereoRig
+    sigma_d_px : float
+        Disparity standard deviation, pixels.
+    mask : ndarray of bool, shape (h, w), optional
+    min_depth_m, max_depth_m : float
+
+    Returns
+    -------
+    RayBundle
+    """
+    from pointshape.frames import transform_points
+
+    if not (math.isfinite(sigma_d_px) and sigma_d_px > 0):
+        raise InputError(f"sigma_d_px must be a positive number of pixels, got {sigma_d_px}")
+    pts, _ = points_from_disparity(disparity, rig.Q, mask, min_depth_m, max_depth_m)
+    rect = rig.rectification
+    sigma_z = depth_sigma(pts[:, 2], rect.focal_px, rect.baseline_m, sigma_d_px)
+    sigma_r = sigma_z * np.linalg.norm(pts, axis=1) / pts[:, 2]
+    to_world = rig.camera_left2world @ rect.rectified2camera_left
+    world = transform_points(to_world, pts) if len(pts) else pts.reshape(0, 3)
+    origin = np.asarray(rig.camera_left2world)[:3, 3]
+    return RayBundle(np.broadcast_to(origin, world.shape).copy(), world, sigma_r)
+
+
+def rig_file_has_pose(path) -> bool:
+    """Whether a rig file gives ``camera_left2world`` (the left camera's pose in the world).
+
+    Rigs without it default to the identity, which puts the camera at the world origin;
+    fusing such rays with touch in the tracker's world frame would be wrong.
+    """
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    if path.suffix.lower() == ".json":
+        data = json.loads(text)
+    else:
+        import yaml
+
+        data = yaml.safe_load(text)
+    return isinstance(data, dict) and data.get("camera_left2world") is not None

@@ -8,6 +8,8 @@ has the offset ``[0, 0, d]`` in its own frame (shared convention with ``pointsha
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from pointshape.cloud import check_points, to_cloud
@@ -109,3 +111,234 @@ def recording_to_cloud(
         frame=np.asarray(recording.frame, dtype=np.int32).reshape(n, 1),
         orientation=np.asarray(recording.euler_deg, dtype=np.float64).reshape(n, 3),
     )
+
+
+# --- evidence for fusion --------------------------------------------------------------------
+
+#: Tracker error model of the Polhemus Liberty (paper section III-A; the simulator's
+#: ``pointshape.sim.noise`` uses the same numbers): 3-D RMS error
+#: ``sqrt(floor^2 + (slope * speed)^2)``, floor 0.8 mm, slope 0.0221 cm per 10 cm/s.
+FLOOR_RMS_M = 8e-4
+RMS_PER_SPEED_S = 2.21e-3
+
+
+@dataclass(frozen=True)
+class ContactSet:
+    """Touch evidence of surface: contact points, inward normals, per-point uncertainty.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, 3)
+        Skin contact points, world frame, metres.
+    normals : ndarray, shape (n, 3)
+        Unit vectors into the touched object (the sensor's +z axis).
+    sigma : ndarray, shape (n,)
+        Per-axis standard deviation of each point, metres (tracker error model).
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    sigma: np.ndarray
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
+        n = np.asarray(self.normals, dtype=np.float64).reshape(-1, 3)
+        s = np.asarray(self.sigma, dtype=np.float64).reshape(-1)
+        if not (n.shape == p.shape and s.shape == (p.shape[0],)):
+            raise InputError(
+                f"Expected points and normals of shape (n, 3) and sigma of shape (n,), "
+                f"got {p.shape}, {n.shape}, {s.shape}"
+            )
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n)) and np.all(np.isfinite(s))):
+            raise InputError("contacts contain NaN or inf")
+        norm = np.linalg.norm(n, axis=1)
+        if np.any(norm < 1e-9) or np.any(s <= 0):
+            raise InputError("contact normals must be non-zero and sigma > 0")
+        object.__setattr__(self, "points", p)
+        object.__setattr__(self, "normals", n / norm[:, None])
+        object.__setattr__(self, "sigma", s)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+@dataclass(frozen=True)
+class SweptVolume:
+    """Touch evidence of free space: capsules the fingers and sensors passed through.
+
+    Attributes
+    ----------
+    starts, ends : ndarray, shape (m, 3)
+        Segment end points, world frame, metres (a segment may be a single point).
+    radius : ndarray, shape (m,)
+        Capsule radius of each segment, metres (0: the segment alone).
+    """
+
+    starts: np.ndarray
+    ends: np.ndarray
+    radius: np.ndarray | float = 0.0
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.starts, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(self.ends, dtype=np.float64).reshape(-1, 3)
+        r = np.broadcast_to(np.asarray(self.radius, dtype=np.float64), (a.shape[0],)).copy()
+        if a.shape != b.shape:
+            raise InputError(f"segment starts {a.shape} and ends {b.shape} differ")
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(r))):
+            raise InputError("segments contain NaN or inf")
+        if np.any(r < 0):
+            raise InputError(f"capsule radii must be >= 0 m, got minimum {float(r.min()):g}")
+        object.__setattr__(self, "starts", a)
+        object.__setattr__(self, "ends", b)
+        object.__setattr__(self, "radius", r)
+
+    def __len__(self) -> int:
+        return int(self.starts.shape[0])
+
+
+def tracker_sigma(
+    speed: np.typing.ArrayLike,
+    floor_rms_m: float = FLOOR_RMS_M,
+    rms_per_speed_s: float = RMS_PER_SPEED_S,
+) -> np.ndarray:
+    """Per-axis position standard deviation (m) at ``speed`` (m/s): 3-D RMS / sqrt(3)."""
+    v = np.asarray(speed, dtype=np.float64)
+    if floor_rms_m <= 0 or rms_per_speed_s < 0:
+        raise InputError(
+            f"floor_rms_m must be > 0 and rms_per_speed_s >= 0, got {floor_rms_m}, "
+            f"{rms_per_speed_s}"
+        )
+    return np.sqrt(floor_rms_m**2 + (rms_per_speed_s * v) ** 2) / np.sqrt(3.0)
+
+
+def touch_evidence(
+    contacts: np.typing.ArrayLike,
+    euler_deg: np.typing.ArrayLike,
+    sensor_offset_m: np.typing.ArrayLike,
+    station: np.typing.ArrayLike,
+    time: np.typing.ArrayLike,
+    in_contact: np.typing.ArrayLike,
+    tracker2world: np.typing.ArrayLike | None = None,
+    clearance_m: float = 0.002,
+    floor_rms_m: float = FLOOR_RMS_M,
+    rms_per_speed_s: float = RMS_PER_SPEED_S,
+    max_step_m: float = 0.03,
+) -> tuple[ContactSet, SweptVolume]:
+    """Contacts and swept free space of a recording, for fusion.
+
+    - Contacts: the samples flagged ``in_contact`` (e.g. the mixture's inliers), their
+      inward normal the sensor's +z axis, their uncertainty the tracker error model at
+      each sample's speed (from consecutive sensor positions of its station).
+    - Free space: the path of each sensor between consecutive samples (the sensor sits on
+      the nail, outside the object, even in contact) as a capsule of radius
+      ``|sensor_offset_m| - clearance_m``: the fingertip around the sensor, which reaches
+      down to ``clearance_m`` above the skin point; and for every sample the finger
+      segment from the sensor toward the skin point, stopping ``clearance_m`` before it.
+      Steps longer than ``max_step_m`` (a gap in the recording) are left out.
+
+    Parameters
+    ----------
+    contacts : array-like, shape (n, 3)
+        Skin points (``recording_to_cloud`` with the sensor offset), world frame.
+    euler_deg : array-like, shape (n, 3)
+        Sensor Euler angles, tracker frame (the cloud's ``orientation`` attribute).
+    sensor_offset_m : array-like, shape (3,)
+        Sensor -> skin contact, sensor frame.
+    station, time : array-like, shape (n,)
+    in_contact : array-like of bool, shape (n,)
+    tracker2world : array-like, shape (4, 4), optional
+    clearance_m : float
+        Free space stops this far before a contact along the finger.
+    max_step_m : float
+        Longest sensor step taken as swept free space.
+    floor_rms_m, rms_per_speed_s : float
+        Tracker error model (3-D RMS floor and slope).
+
+    Returns
+    -------
+    ContactSet, SweptVolume
+    """
+    c = check_points(contacts, min_points=0, name="contacts")
+    n = c.shape[0]
+    e = np.asarray(euler_deg, dtype=np.float64).reshape(-1, 3)
+    st = np.asarray(station).reshape(-1)
+    t = np.asarray(time, dtype=np.float64).reshape(-1)
+    touch = np.asarray(in_contact, dtype=bool).reshape(-1)
+    if not (e.shape[0] == st.shape[0] == t.shape[0] == touch.shape[0] == n):
+        raise InputError(
+            f"Expected one orientation, station, time and contact flag per point ({n}), got "
+            f"{e.shape[0]}, {st.shape[0]}, {t.shape[0]}, {touch.shape[0]}"
+        )
+    if not (np.isfinite(clearance_m) and clearance_m >= 0):
+        raise InputError(f"clearance_m must be >= 0, got {clearance_m}")
+    offset = _check_offset(sensor_offset_m)
+    T = np.eye(4) if tracker2world is None else check_transform(tracker2world)
+    R = (
+        T[:3, :3] @ matrix_from_euler_zyx(e, degrees=True).reshape(-1, 3, 3)
+        if n
+        else np.zeros((0, 3, 3))
+    )
+    sensors = c - R @ offset
+    axis = R[:, :, 2]  # the finger's +z, into the surface
+    speed = np.zeros(n)
+    starts, ends = [], []
+    for s in np.unique(st):
+        idx = np.flatnonzero(st == s)
+        idx = idx[np.argsort(t[idx], kind="stable")]
+        if len(idx) > 1:
+            d = np.linalg.norm(np.diff(sensors[idx], axis=0), axis=1)
+            dt = np.maximum(np.diff(t[idx]), 1e-9)
+            v = d / dt
+            speed[idx] = np.concatenate([[v[0]], np.maximum(v[:-1], v[1:]), [v[-1]]])
+            ok = d <= max_step_m
+            starts.append(sensors[idx[:-1]][ok])
+            ends.append(sensors[idx[1:]][ok])
+    rho = max(float(np.linalg.norm(offset)) - clearance_m, 0.0)
+    radius = [np.full(len(a), rho) for a in starts]
+    depth = np.linalg.norm(c - sensors, axis=1)
+    stop = np.maximum(depth - clearance_m, 0.0)
+    starts.append(sensors)
+    ends.append(sensors + axis * stop[:, None])
+    radius.append(np.zeros(n))
+    normals = axis[touch] if n else np.zeros((0, 3))
+    sigma = tracker_sigma(speed[touch], floor_rms_m, rms_per_speed_s)
+    return (
+        ContactSet(c[touch], normals, sigma),
+        SweptVolume(np.concatenate(starts), np.concatenate(ends), np.concatenate(radius)),
+    )
+
+
+def select_contacts(
+    points: np.typing.ArrayLike,
+    candidates: np.typing.ArrayLike,
+    anchors: np.typing.ArrayLike,
+    near_m: float = 0.01,
+) -> np.ndarray:
+    """Contacts among the samples: ``candidates`` (e.g. the mixture's inliers) within
+    ``near_m`` of an ``anchor`` (e.g. a point of a retrieved primitive).
+
+    The mixture keeps dense clusters of samples as inliers, such as a hand resting
+    before the approach; anchoring them to the retrieved object drops those.
+
+    Returns
+    -------
+    mask : ndarray of bool, shape (n,)
+    """
+    from scipy.spatial import cKDTree
+
+    p = check_points(points, min_points=0, name="points")
+    cand = np.asarray(candidates, dtype=bool).reshape(-1)
+    anc = np.asarray(anchors, dtype=bool).reshape(-1)
+    if not (cand.shape == anc.shape == (p.shape[0],)):
+        raise InputError(
+            f"Expected one candidate and anchor flag per point ({p.shape[0]}), got "
+            f"{cand.shape[0]}, {anc.shape[0]}"
+        )
+    if not (np.isfinite(near_m) and near_m >= 0):
+        raise InputError(f"near_m must be >= 0, got {near_m}")
+    if not anc.any():
+        return cand.copy()
+    d, _ = cKDTree(p[anc]).query(p[cand], k=1, distance_upper_bound=near_m * (1 + 1e-9))
+    out = np.zeros(p.shape[0], dtype=bool)
+    out[np.flatnonzero(cand)[np.isfinite(d)]] = True
+    return out

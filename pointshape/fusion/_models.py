@@ -1,0 +1,352 @@
+"""Inverse sensor models: a sensor's bundle -> per-voxel evidence -> log-odds updates.
+
+Both models turn their bundle into two per-voxel amounts for one scan:
+
+- ``free``: how much of the voxel was seen empty, in voxel lengths of path (a ray or a
+  finger segment through a voxel adds its length inside it divided by the voxel size);
+- ``hit``: how many surface points lie in the voxel, each point's position spread by its
+  own uncertainty (a stereo endpoint along its ray by ``sigma_depth``; a contact along
+  its normal by the tracker error and across it by ``lateral_m``), so each point adds a
+  total of 1 over the voxels it may be in.
+
+The log-odds update of a voxel is ``hit * L(p_hit) + free * L(p_miss)``: every ray and
+every finger pass counts (calibrated free space, as one update per ray), and a hit is
+not dropped in one end voxel but spread, so a ray that ends a noise's width too deep does
+not carve the surface voxel it passes (it leaves part of its hit there). In
+``hit_beats_miss`` mode (OctoMap's rule, per voxel per scan) a voxel whose hit evidence
+reaches ``hit_min`` takes no free update from that scan.
+
+Written by hand (vectorised numpy): the rays are clipped to the grid's box (slab test),
+sampled at sub-voxel steps, and the samples' weights summed per flat voxel key with
+``np.bincount``; no library does weighted, uncertainty-spread ray insertion into a
+dense ROI (OctoMap inserts unweighted end points and carves whole voxels).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ndtr
+
+from pointshape.errors import InputError
+from pointshape.fusion._grid import GridSpec, OccupancyMap, OccupancyParams
+from pointshape.sources.stereo import RayBundle
+from pointshape.sources.tactile import ContactSet, SweptVolume
+
+__all__ = ["StereoModel", "TouchModel", "stereo_map", "touch_map"]
+
+#: Samples per chunk (bounds the memory of the ray sampling, ~100 bytes per sample).
+_CHUNK_SAMPLES = 2_000_000
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
+
+
+def _clip(o: np.ndarray, u: np.ndarray, t0, t1, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """Slab test: the part [a, b] of each ray o + t u, t in [t0, t1], inside the box."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / u
+        ta = (lo - o) * inv
+        tb = (hi - o) * inv
+    # a zero direction component: inside the slab means any t, outside means none
+    par = u == 0
+    inside = (o >= lo) & (o <= hi)
+    ta = np.where(par, np.where(inside, -np.inf, np.inf), ta)
+    tb = np.where(par, np.where(inside, np.inf, -np.inf), tb)
+    a = np.maximum(np.minimum(ta, tb).max(axis=1), t0)
+    b = np.minimum(np.maximum(ta, tb).min(axis=1), t1)
+    return a, b
+
+
+class _Rays:
+    """Rays ``o + t u`` in grid units (voxel lengths from the grid's origin), float32."""
+
+    def __init__(self, spec: GridSpec, o: np.ndarray, u: np.ndarray):
+        v = spec.voxel_size
+        g = (np.asarray(o, dtype=np.float64) - np.asarray(spec.origin)) / v
+        self.g = [np.ascontiguousarray(g[:, i], dtype=np.float32) for i in range(3)]
+        self.u = [np.ascontiguousarray(u[:, i] / v, dtype=np.float32) for i in range(3)]
+        self.shape = spec.shape
+
+    def keys(self, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Flat voxel keys of the points at ``t`` (metres) on rays ``idx``."""
+        out = None
+        for axis in range(3):
+            c = self.g[axis][idx] + self.u[axis][idx] * t
+            i = np.clip(np.floor(c, out=c), 0, self.shape[axis] - 1).astype(np.int32)
+            out = i.astype(np.int64) if out is None else out * self.shape[axis] + i
+        return out
+
+
+def _samples(a: np.ndarray, b: np.ndarray, step: float, chunk: int = _CHUNK_SAMPLES):
+    """Sample the segments [a, b] of rays at about ``step`` (metres).
+
+    Yields chunks ``(ray index, t, sample length)``, float32, of at most
+    ``chunk`` samples; each sample stands for the length ``dl`` around it.
+    """
+    length = np.where(b > a, b - a, 0.0)
+    n = np.where(length > 0, np.maximum(np.rint(length / step), 1), 0).astype(np.int64)
+    rays = np.flatnonzero(n)
+    if rays.size == 0:
+        return
+    csum = np.cumsum(n[rays])
+    a32 = a.astype(np.float32)
+    dl_ray = (length / np.maximum(n, 1)).astype(np.float32)
+    start = 0
+    while start < rays.size:
+        base = csum[start - 1] if start else 0
+        stop = max(int(np.searchsorted(csum, base + chunk, side="right")), start + 1)
+        r = rays[start:stop]
+        counts = n[r]
+        idx = np.repeat(r.astype(np.int32), counts)
+        k = np.arange(idx.size, dtype=np.float32)
+        k -= np.repeat((np.cumsum(counts) - counts).astype(np.float32), counts)
+        dl = dl_ray[idx]
+        t = a32[idx] + (k + np.float32(0.5)) * dl
+        yield idx, t, dl
+        start = stop
+
+
+def _add(out: np.ndarray, keys: np.ndarray, weights: np.ndarray) -> None:
+    out += np.bincount(keys, weights=weights, minlength=out.size)
+
+
+def _to_updates(free, hit, params: OccupancyParams, hit_beats_miss, hit_min, min_evidence):
+    observed = (free + hit) >= min_evidence
+    f = free
+    if hit_beats_miss:
+        f = np.where(hit >= hit_min, 0.0, free)
+    keys = np.flatnonzero(observed)
+    upd = hit[keys] * params.log_hit + f[keys] * params.log_miss
+    return keys, upd
+
+
+@dataclass(frozen=True)
+class StereoModel:
+    """Inverse sensor model of stereo rays.
+
+    Parameters
+    ----------
+    n_sigma : float
+        A hit is spread over ``endpoint +- n_sigma * sigma_depth`` along its ray (Gaussian).
+    step_fraction : float
+        Sampling step along the rays, as a fraction of the voxel size.
+    free_margin_sigma : float
+        Free evidence fades as ``1 - Phi((t - r + m sigma) / sigma)`` near the endpoint
+        at range ``r`` (``m`` this margin): 0 gives the exact Gaussian complement.
+    hit_beats_miss : bool
+        OctoMap's rule: a voxel with hit evidence >= ``hit_min`` in this scan gets no
+        free update from it.
+    hit_min : float
+        See ``hit_beats_miss``.
+    min_evidence : float
+        A voxel is observed when its free plus hit evidence reaches this.
+    behind_m, behind_weight : float
+        Occupied evidence on the ray beyond the endpoint, to ``behind_m`` past it,
+        ``behind_weight`` per voxel length (the object goes on behind its surface):
+        weaker than a hit, so that free evidence from elsewhere wins on thin parts.
+    """
+
+    n_sigma: float = 3.0
+    step_fraction: float = 0.5
+    free_margin_sigma: float = 0.0
+    hit_beats_miss: bool = False
+    hit_min: float = 0.5
+    min_evidence: float = 0.1
+    behind_m: float = 0.0
+    behind_weight: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (self.behind_m >= 0 and self.behind_weight >= 0):
+            raise InputError(
+                f"behind_m and behind_weight must be >= 0, got {self.behind_m}, "
+                f"{self.behind_weight}"
+            )
+        if not (self.n_sigma > 0 and 0 < self.step_fraction <= 1 and self.min_evidence > 0):
+            raise InputError(
+                "n_sigma and min_evidence must be > 0, step_fraction in (0, 1], got "
+                f"{self.n_sigma}, {self.min_evidence}, {self.step_fraction}"
+            )
+
+    def evidence(self, rays: RayBundle, spec: GridSpec) -> tuple[np.ndarray, np.ndarray]:
+        """Per-voxel ``free`` and ``hit`` evidence (flat float64 arrays over the grid)."""
+        free = np.zeros(spec.n_voxels)
+        hit = np.zeros(spec.n_voxels)
+        if len(rays) == 0:
+            return free, hit
+        o, e, s = rays.origins, rays.endpoints, rays.sigma_depth
+        vec = e - o
+        r = np.linalg.norm(vec, axis=1)
+        keep = r > 0
+        o, s, r, u = o[keep], s[keep], r[keep], vec[keep] / r[keep, None]
+        lo, hi = spec.roi_min, spec.roi_max
+        v = spec.voxel_size
+        step = self.step_fraction * v
+        band = self.n_sigma * s
+        margin = self.free_margin_sigma * s
+        grid = _Rays(spec, o, u)
+        # free part, before the hit band: weight = path length in voxel lengths
+        a, b = _clip(o, u, 0.0, r - band - margin, lo, hi)
+        for idx, t, dl in _samples(a, b, step):
+            _add(free, grid.keys(idx, t), dl / v)
+        # the band around the endpoint: hit density and the fading free evidence
+        a, b = _clip(o, u, np.maximum(r - band - margin, 0.0), r + band, lo, hi)
+        r32, s32 = r.astype(np.float32), s.astype(np.float32)
+        for idx, t, dl in _samples(a, b, step):
+            keys = grid.keys(idx, t)
+            z = (t - r32[idx]) / s32[idx]
+            _add(free, keys, dl / v * ndtr(-(z + self.free_margin_sigma)))
+            _add(hit, keys, np.exp(-0.5 * z * z) / _SQRT_2PI * dl / s32[idx])
+        if self.behind_m > 0 and self.behind_weight > 0:
+            a, b = _clip(o, u, r, r + self.behind_m, lo, hi)
+            for idx, t, dl in _samples(a, b, step):
+                _add(hit, grid.keys(idx, t), dl / v * self.behind_weight)
+        return free, hit
+
+    def updates(
+        self, rays: RayBundle, spec: GridSpec, params: OccupancyParams
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Flat voxel keys and log-odds updates of one scan."""
+        free, hit = self.evidence(rays, spec)
+        return _to_updates(free, hit, params, self.hit_beats_miss, self.hit_min, self.min_evidence)
+
+
+def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(n, t1)
+
+
+@dataclass(frozen=True)
+class TouchModel:
+    """Inverse sensor model of touch.
+
+    Parameters
+    ----------
+    n_sigma : float
+        A contact's hit is spread along its normal over ``+- n_sigma * sigma`` (Gaussian).
+    lateral_m : float
+        Spread across the normal (the finger pad's contact patch): the hit is shared by
+        the contact point (0.4) and six points on a circle of this radius (0.1 each).
+    behind_m, behind_weight : float
+        Occupied evidence along the inward normal from the contact to ``behind_m`` deep
+        (a finger cannot press into free space), ``behind_weight`` per voxel length.
+    step_fraction, min_evidence : float
+        As in :class:`StereoModel`.
+    """
+
+    n_sigma: float = 3.0
+    lateral_m: float = 0.0015
+    behind_m: float = 0.004
+    step_fraction: float = 0.5
+    min_evidence: float = 0.1
+    behind_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.n_sigma > 0 and self.lateral_m >= 0 and self.behind_m >= 0):
+            raise InputError(
+                "n_sigma must be > 0, lateral_m and behind_m >= 0, got "
+                f"{self.n_sigma}, {self.lateral_m}, {self.behind_m}"
+            )
+        if not (0 < self.step_fraction <= 1 and self.min_evidence > 0):
+            raise InputError("step_fraction must be in (0, 1] and min_evidence > 0")
+
+    def evidence(
+        self, contacts: ContactSet, swept: SweptVolume, spec: GridSpec
+    ) -> tuple[np.ndarray, np.ndarray]:
+        free = np.zeros(spec.n_voxels)
+        hit = np.zeros(spec.n_voxels)
+        v = spec.voxel_size
+        step = self.step_fraction * v
+        lo, hi = spec.roi_min, spec.roi_max
+        for rho in np.unique(swept.radius):
+            sel = swept.radius == rho
+            self._swept(swept.starts[sel], swept.ends[sel], float(rho), spec, free)
+        if len(contacts):
+            p, n, s = contacts.points, contacts.normals, contacts.sigma
+            m = 2 * int(math.ceil(self.n_sigma * float(s.max()) / step)) + 1
+            z = np.linspace(-self.n_sigma, self.n_sigma, m)
+            w_n = np.exp(-0.5 * z * z)
+            w_n /= w_n.sum()
+            t1, t2 = _tangents(n)
+            ang = np.arange(6) * (np.pi / 3.0)
+            ring = (
+                [(0.0, 0.0, 0.4)]
+                if self.lateral_m == 0
+                else [(0.0, 0.0, 0.4)]
+                + [(self.lateral_m * math.cos(q), self.lateral_m * math.sin(q), 0.1) for q in ang]
+            )
+            scale = 1.0 / sum(w for *_, w in ring)
+            for x, y, w in ring:
+                centre = p + x * t1 + y * t2
+                pts = centre[:, None, :] + (z[None, :] * s[:, None])[..., None] * n[:, None, :]
+                keys = spec.flat_keys(pts.reshape(-1, 3))
+                ww = np.broadcast_to(w * scale * w_n, (len(p), m)).reshape(-1)
+                _add(hit, keys[keys >= 0], ww[keys >= 0])
+            if self.behind_m > 0:
+                a = np.zeros(len(p))
+                b = np.full(len(p), self.behind_m)
+                a, b = _clip(p, n, a, b, lo, hi)
+                grid = _Rays(spec, p, n)
+                for idx, t, dl in _samples(a, b, step):
+                    _add(hit, grid.keys(idx, t), dl / v * self.behind_weight)
+        return free, hit
+
+    def _swept(self, p0, p1, rho, spec: GridSpec, free: np.ndarray) -> None:
+        """Free evidence of capsules: one unit per voxel length of the axis, spread over a
+        ball of radius ``rho`` sampled on a lattice of the step's spacing."""
+        v = spec.voxel_size
+        step = self.step_fraction * v
+        vec = p1 - p0
+        length = np.linalg.norm(vec, axis=1)
+        # a point (zero length) is sampled once: give it a tiny direction and length
+        u = np.where(length[:, None] > 0, vec / np.maximum(length, 1e-300)[:, None], 0.0)
+        u[length == 0, 0] = 1.0
+        length = np.maximum(length, step * 1e-3)
+        k = np.arange(-int(rho / step), int(rho / step) + 1) * step
+        ball = np.stack(np.meshgrid(k, k, k, indexing="ij"), -1).reshape(-1, 3)
+        ball = ball[np.linalg.norm(ball, axis=1) <= rho + 1e-12] if rho > 0 else np.zeros((1, 3))
+        share = (step / v) ** 2 if rho > 0 else 1.0
+        lo, hi = spec.roi_min - rho, spec.roi_max + rho
+        a, b = _clip(p0, u, 0.0, length, lo, hi)
+        chunk = max(_CHUNK_SAMPLES // len(ball), 1)
+        for idx, t, dl in _samples(a, b, step, chunk):
+            centre = p0[idx] + u[idx] * t[:, None]
+            pts = (centre[:, None, :] + ball[None, :, :]).reshape(-1, 3)
+            keys = spec.flat_keys(pts)
+            w = np.repeat(dl / v * share, len(ball))
+            _add(free, keys[keys >= 0], w[keys >= 0])
+
+    def updates(
+        self,
+        contacts: ContactSet,
+        swept: SweptVolume,
+        spec: GridSpec,
+        params: OccupancyParams,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        free, hit = self.evidence(contacts, swept, spec)
+        return _to_updates(free, hit, params, False, 0.0, self.min_evidence)
+
+
+def stereo_map(
+    rays: RayBundle,
+    spec: GridSpec,
+    params: OccupancyParams | None = None,
+    model: StereoModel | None = None,
+) -> OccupancyMap:
+    """The occupancy map of one stereo scan (its rays clipped to the grid)."""
+    m = OccupancyMap(spec, params or OccupancyParams())
+    return m.integrate(*(model or StereoModel()).updates(rays, spec, m.params))
+
+
+def touch_map(
+    contacts: ContactSet,
+    swept: SweptVolume,
+    spec: GridSpec,
+    params: OccupancyParams | None = None,
+    model: TouchModel | None = None,
+) -> OccupancyMap:
+    """The occupancy map of a touch recording (contacts and swept free space)."""
+    m = OccupancyMap(spec, params or OccupancyParams())
+    return m.integrate(*(model or TouchModel()).updates(contacts, swept, spec, m.params))
