@@ -49,11 +49,14 @@ __all__ = [
     "SceneConfig",
     "VirtualRig",
     "calibration_positions",
+    "grid_mesh",
     "horopter_mask",
     "load_scene",
     "make_rig",
     "noise_texture",
+    "object_meshes",
     "plane_mesh",
+    "primitive_meshes",
     "revolved_mesh",
     "simulate_stereo",
 ]
@@ -616,34 +619,184 @@ def _surface_mesh(
     return spec
 
 
+def grid_mesh(points: np.ndarray) -> dict[str, np.ndarray]:
+    """A mesh of a parametric surface sampled on a grid, both windings, with UVs.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n_v + 1, n_u + 1, 3)
+        Surface points at ``u = j / n_u``, ``v = i / n_v`` (rows along v).
+
+    Returns
+    -------
+    mesh : dict
+        ``vertices`` (n, 3), ``triangles`` (m, 3), ``uvs`` (3 m, 2).
+    """
+    nv, nu = points.shape[0] - 1, points.shape[1] - 1
+    verts = points.reshape(-1, 3)
+    uu, vv = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1))
+    uv = np.c_[uu.ravel(), vv.ravel()]
+    i, j = np.meshgrid(np.arange(nv), np.arange(nu), indexing="ij")
+    p00 = (i * (nu + 1) + j).ravel()
+    p01, p10 = p00 + 1, p00 + nu + 1
+    p11 = p10 + 1
+    tri = np.concatenate([np.c_[p00, p01, p11], np.c_[p00, p11, p10]])
+    tri = np.concatenate([tri, tri[:, ::-1]]).astype(np.int32)
+    return {"vertices": verts, "triangles": tri, "uvs": uv[tri.ravel()]}
+
+
+def _n(length: float, step: float, lo: int) -> int:
+    return int(max(lo, math.ceil(length / step)))
+
+
+def _sphere_points(center, axis, radius: float, n_around: int = 96, n_along: int = 48):
+    from pointshape.sim.objects import perpendicular_basis
+
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    e1, e2 = perpendicular_basis(a)
+    th = np.linspace(0.0, 2 * np.pi, n_around + 1)
+    ph = np.linspace(0.0, np.pi, n_along + 1)
+    d = (
+        np.sin(ph)[:, None, None]
+        * (np.cos(th)[None, :, None] * e1 + np.sin(th)[None, :, None] * e2)
+        + np.cos(ph)[:, None, None] * a
+    )
+    return np.asarray(center, float) + radius * d
+
+
+def _disc_points(center, axis, radius: float, n_around: int = 96, n_rings: int = 8):
+    from pointshape.sim.objects import perpendicular_basis
+
+    e1, e2 = perpendicular_basis(axis)
+    th = np.linspace(0.0, 2 * np.pi, n_around + 1)
+    r = np.linspace(0.0, radius, n_rings + 1)
+    radial = np.cos(th)[None, :, None] * e1 + np.sin(th)[None, :, None] * e2
+    return np.asarray(center, float) + r[:, None, None] * radial
+
+
+def _planar_uvs(mesh: dict[str, np.ndarray], center, axis, radius: float) -> dict[str, Any]:
+    """UVs of a disc by its in-plane coordinates (an even texture to the centre)."""
+    from pointshape.sim.objects import perpendicular_basis
+
+    e1, e2 = perpendicular_basis(axis)
+    corners = mesh["vertices"][mesh["triangles"].ravel()] - np.asarray(center, float)
+    uv = 0.5 + np.c_[corners @ e1, corners @ e2] / (2.0 * radius)
+    return {**mesh, "uvs": np.clip(uv, 0.0, 1.0)}
+
+
+def _textured(
+    mesh: dict[str, np.ndarray],
+    size_u: float,
+    size_v: float,
+    feature_m: float,
+    colour: Sequence[float],
+    contrast: float,
+    rng: np.random.Generator,
+) -> dict[str, Any]:
+    """A render spec: the mesh with a noise texture of ``feature_m`` features over a
+    ``size_u`` x ``size_v`` (metres) parameter rectangle."""
+    texel = feature_m / 16.0
+    w = int(min(4096, max(16, round(size_u / texel))))
+    h = int(min(4096, max(16, round(size_v / texel))))
+    return {
+        "vertices": mesh["vertices"],
+        "triangles": mesh["triangles"],
+        "uvs": mesh["uvs"],
+        "texture": _colour_texture(h, w, 16.0, colour, contrast, rng),
+        "shading": "unlit",
+    }
+
+
+#: Colours of the object's surfaces: glass, the lids and caps, the other primitives.
+_GLASS = (0.16, 0.34, 0.16)
+_PAPER = (0.92, 0.86, 0.70)
+_LID = (0.45, 0.08, 0.10)
+_CERAMIC = (0.70, 0.62, 0.40)
+
+
+def _exposed(point: np.ndarray, prim, obj) -> bool:
+    """Whether a point of ``prim``'s surface is outside every other primitive's solid."""
+    return all(q.sdf(point[None])[0] > 1e-6 for q in obj.primitives if q is not prim)
+
+
+def primitive_meshes(p, obj, feature_m: float, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """Textured render meshes of a sphere, torus segment, box or plane (slab) primitive.
+
+    The torus segment is its tube along the arc and a ball at each end (the solid of
+    its signed distance); a box and a plane's slab are six textured faces.
+    """
+    from pointshape.sim.objects import Box, Plane, Sphere, TorusSegment
+
+    if isinstance(p, Sphere):
+        m = grid_mesh(_sphere_points(p.center, p.axis, p.radius))
+        return [_textured(m, 2 * np.pi * p.radius, np.pi * p.radius, feature_m, _CERAMIC, 0.6, rng)]
+    if isinstance(p, TorusSegment):
+        half = math.radians(p.arc_deg) / 2.0
+        arc_len = 2 * half * (p.major_radius + p.minor_radius)
+        n_a = _n(arc_len, 0.002, 24)
+        alpha = np.linspace(-half, half, n_a + 1)
+        beta = np.linspace(0.0, 2 * np.pi, 49)
+        pts = np.stack(
+            [p.surface(np.full(beta.size, a), beta)[0] for a in alpha], axis=1
+        )  # (beta, alpha, 3): u along the arc, v around the tube
+        tube = grid_mesh(pts)
+        out = [_textured(tube, arc_len, 2 * np.pi * p.minor_radius, feature_m, _CERAMIC, 0.6, rng)]
+        for a in (-half, half):
+            c = p.center + p.major_radius * p._dir(np.array([a]))[0]
+            m = grid_mesh(_sphere_points(c, p.axis, p.minor_radius, 48, 24))
+            circ = 2 * np.pi * p.minor_radius
+            out.append(_textured(m, circ, circ / 2, feature_m, _CERAMIC, 0.6, rng))
+        return out
+    if isinstance(p, Box | Plane):
+        b = p.as_box() if isinstance(p, Plane) else p
+        out = []
+        for k in range(3):
+            i, j = [m for m in range(3) if m != k]
+            su, sv = float(b.size[i]), float(b.size[j])
+            for sign in (-1.0, 1.0):
+                origin = (
+                    b.center
+                    + sign * b.size[k] / 2 * b.rotation[:, k]
+                    - su / 2 * b.rotation[:, i]
+                    - sv / 2 * b.rotation[:, j]
+                )
+                m = plane_mesh(origin, b.rotation[:, i], b.rotation[:, j], su, sv)
+                out.append(_textured(m, su, sv, feature_m, _CERAMIC, 0.6, rng))
+        return out
+    raise InputError(f"the stereo simulator cannot draw primitive type {p.type!r}")
+
+
 def object_meshes(obj, feature_m: float, rng: np.random.Generator) -> list[dict[str, Any]]:
-    """Textured render meshes of a simulator object's revolved primitives (cylinders,
-    frusta); a label band on the largest one, a capsule on the top of the highest."""
+    """Textured render meshes of every primitive of a simulator object.
+
+    Cylinders and frusta: the lateral surface (a paper label with print on the middle of
+    the largest) and a textured lid on each end that is not inside another primitive.
+    Spheres, torus segments (handles), boxes and planes (slabs): see
+    :func:`primitive_meshes`. Every surface is textured so that a matcher has something
+    to match (an untextured lid gave disparities interpolated from its rim).
+
+    The lateral surfaces draw from ``rng`` first, in the object's order; everything else
+    draws from a generator spawned from it, so adding those did not change the
+    textures (nor the table's and wall's after them) of the shipped scenes.
+    """
     from pointshape.sim.objects import Cylinder, Frustum
 
+    if not obj.primitives:
+        raise InputError(f"object {obj.name!r} has no primitive to draw")
     meshes = []
     revolved = [p for p in obj.primitives if isinstance(p, Cylinder | Frustum)]
-    others = [p.type for p in obj.primitives if not isinstance(p, Cylinder | Frustum)]
-    if others:
-        raise InputError(
-            f"object {obj.name!r}: the stereo simulator draws cylinders and frusta "
-            f"only; it has {', '.join(sorted(set(others)))}"
-        )
-    if not revolved:
-        raise InputError(f"object {obj.name!r} has no primitive to draw")
-    glass = (0.16, 0.34, 0.16)
-    paper = (0.92, 0.86, 0.70)
-    biggest = max(revolved, key=lambda p: p.area())
+    extra = rng.spawn(1)[0]
+    biggest = max(revolved, key=lambda p: p.area()) if revolved else None
     for p in revolved:
         rb, rt = (float(x) for x in p.radius_at(np.array([-p.height / 2, p.height / 2])))
         m = revolved_mesh(p.center, p.axis, p.height, rb, rt)
         texel = feature_m / 16.0
         w = int(min(4096, max(16, round(2 * np.pi * max(rb, rt) / texel))))
         h = int(min(4096, max(16, round(p.height / texel))))
-        tex = _colour_texture(h, w, 16.0, glass, 0.7, rng)
+        tex = _colour_texture(h, w, 16.0, _GLASS, 0.7, rng)
         if p is biggest:  # a paper label with dark print on the middle of the body
             rows = slice(int(0.30 * h), int(0.70 * h))
-            label = _colour_texture(rows.stop - rows.start, w, 16.0, paper, 0.25, rng)
+            label = _colour_texture(rows.stop - rows.start, w, 16.0, _PAPER, 0.25, rng)
             ink = noise_texture(rows.stop - rows.start, w, 12.0, rng) > 0.62
             label[ink] = (label[ink] * 0.25).astype(np.uint8)
             tex[rows] = label
@@ -656,10 +809,16 @@ def object_meshes(obj, feature_m: float, rng: np.random.Generator) -> list[dict[
                 "shading": "unlit",
             }
         )
-    top = max(revolved, key=lambda p: float((p.center + p.axis * p.height / 2) @ [0, 0, 1]))
-    rt = float(top.radius_at(np.array([top.height / 2]))[0])
-    cap = _disc_mesh(top.center + top.axis * top.height / 2, np.asarray(top.axis, float), rt)
-    meshes.append({**cap, "color": (0.45, 0.08, 0.10), "shading": "unlit"})
+    for p in revolved:
+        for sign in (-1.0, 1.0):
+            r = float(p.radius_at(np.array([sign * p.height / 2]))[0])
+            c = p.center + sign * p.axis * p.height / 2
+            if _exposed(c, p, obj):
+                disc = _planar_uvs(grid_mesh(_disc_points(c, p.axis, r)), c, p.axis, r)
+                meshes.append(_textured(disc, 2 * r, 2 * r, feature_m, _LID, 0.6, extra))
+    for p in obj.primitives:
+        if not isinstance(p, Cylinder | Frustum):
+            meshes += primitive_meshes(p, obj, feature_m, extra)
     return meshes
 
 
