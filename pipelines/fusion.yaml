@@ -38,9 +38,20 @@ steps:
     num_disparities: 144
   - op: stereo_map
     sigma_d_px: 0.25
+  - op: stereo_cloud            # the stereo points, for the baselines (stereo.ply)
+    output: stereo
+    frame: world
+    max_depth_m: 1.5
   # --- fusion, meshes, files, pictures
   - op: fuse_maps
     smoothing_voxels: 1.0
   - op: export_fusion
+  - op: export_cloud            # touch points (points.ply) and stereo points (stereo.ply):
+    name: points                # what `evaluate reconstruction --baselines` compares with
+    formats: [ply]
+  - op: export_cloud
+    cloud: stereo
+    name: stereo
+    formats: [ply]
   - op: render_fusion
     views: [iso, front]

@@ -13,7 +13,10 @@ steps:
     units: cm
     sample_rate_hz: 15
     sensor_offset_m: [0.0, 0.0, 0.006]
+    output: samples             # every sample (the fusion's swept free space needs them all)
   - op: filter_outliers
+    cloud: samples
+    output: points
     method: statistical
     nb_neighbors: 20
     std_ratio: 3.0
@@ -69,6 +72,10 @@ steps:
     color_by: station
     views: [iso]
     frame_trim: 0.02
+  # --- fusion (docs/fusion.md): touch and stereo occupancy maps on the contacts' box + 3 cm,
+  # fused by Bayes' rule; meshes, maps and fused.bt (the rest of the fusion steps at the end)
+  - op: touch_map
+  - op: stereo_map
   - op: fingertip_overlay       # Fig. 13: fingertips in the left image, thumb red, index blue
     image: ../datasets/wine_bottle/stereo/bottle/left.png
     recording: ../datasets/wine_bottle/recording.txt
@@ -89,3 +96,8 @@ steps:
   - op: export_image
     image: segmented
     name: horopter_segmented
+  # --- fusion, continued: fuse, the meshes and occupancy files, pictures -------------------
+  - op: fuse_maps
+  - op: export_fusion
+  - op: render_fusion
+    views: [iso, front]

@@ -83,9 +83,7 @@ def smooth_log_odds(m: OccupancyMap, sigma_voxels: float = 1.0) -> tuple[np.ndar
 def extract_surface(
     m: OccupancyMap,
     sigma_voxels: float = 1.0,
-    min_certainty: float = 0.5,
-    fill_sigma_voxels: float = 0.0,
-    fill_min_certainty: float = 0.1,
+    min_certainty: float = 0.3,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Triangle mesh of the occupied region's boundary, world frame, metres.
 
@@ -97,12 +95,6 @@ def extract_surface(
     min_certainty : float
         Cubes are meshed only where all eight corners have a certainty (the smoothed
         observed mask) of at least this.
-    fill_sigma_voxels : float
-        A second, coarser normalized convolution (0 = off) used only where the fine one
-        is not certain enough: it closes wider gaps between evidence (tactile traces a
-        few voxels apart) without moving the surface where there is evidence.
-    fill_min_certainty : float
-        Certainty the coarse scale needs (its smoothed observed mask).
 
     Returns
     -------
@@ -116,11 +108,6 @@ def extract_surface(
         raise InputError(f"min_certainty must be in (0, 1], got {min_certainty}")
     L, cert = smooth_log_odds(m, sigma_voxels)
     ok = cert >= min_certainty - 1e-6
-    if fill_sigma_voxels > 0:
-        L2, cert2 = smooth_log_odds(m, fill_sigma_voxels)
-        fill = ~ok & (cert2 >= fill_min_certainty - 1e-6)
-        L = np.where(fill, L2, L)
-        ok |= fill
     level = m.params.log_occupied
     cube = np.zeros_like(ok)
     cube[:-1, :-1, :-1] = (

@@ -6,7 +6,7 @@ Both models turn their bundle into two per-voxel amounts for one scan:
   finger segment through a voxel adds its length inside it divided by the voxel size);
 - ``hit``: how many surface points lie in the voxel, each point's position spread by its
   own uncertainty (a stereo endpoint along its ray by ``sigma_depth``; a contact along
-  its normal by the tracker error and across it by ``lateral_m``), so each point adds a
+  its normal by the tracker error and across it by ``spread_m``), so each point adds a
   total of 1 over the voxels it may be in.
 
 The log-odds update of a voxel is ``hit * L(p_hit) + free * L(p_miss)``: every ray and
@@ -153,7 +153,7 @@ class StereoModel:
     hit_beats_miss: bool = False
     hit_min: float = 0.5
     min_evidence: float = 0.1
-    behind_m: float = 0.0
+    behind_m: float = 0.02
     behind_weight: float = 0.5
 
     def __post_init__(self) -> None:
@@ -226,29 +226,36 @@ class TouchModel:
     ----------
     n_sigma : float
         A contact's hit is spread along its normal over ``+- n_sigma * sigma`` (Gaussian).
-    lateral_m : float
-        Spread across the normal (the finger pad's contact patch): the hit is shared by
-        the contact point (0.4) and six points on a circle of this radius (0.1 each).
+    spread_m : float
+        Spread of a hit across the normal (the finger pad's contact patch): the hit is
+        shared by the contact point (0.4) and six points on a circle of this radius
+        (0.1 each).
+    ball_m : float
+        Radius of the ball, tangent to the surface at the contact from the inside, that
+        is evidence of occupied (inside any object whose curvature radius is larger).
     behind_m, behind_weight : float
-        Occupied evidence along the inward normal from the contact to ``behind_m`` deep
-        (a finger cannot press into free space), ``behind_weight`` per voxel length.
+        That ball is swept along the inward normal to ``behind_m`` deep (a finger cannot
+        press into free space), ``behind_weight`` per voxel length of its axis.
     step_fraction, min_evidence : float
         As in :class:`StereoModel`.
     """
 
     n_sigma: float = 3.0
-    lateral_m: float = 0.0015
-    behind_m: float = 0.004
+    spread_m: float = 0.0015
+    ball_m: float = 0.004
+    behind_m: float = 0.02
     step_fraction: float = 0.5
     min_evidence: float = 0.1
-    behind_weight: float = 1.0
+    behind_weight: float = 0.5
 
     def __post_init__(self) -> None:
-        if not (self.n_sigma > 0 and self.lateral_m >= 0 and self.behind_m >= 0):
+        if not (self.n_sigma > 0 and min(self.spread_m, self.ball_m, self.behind_m) >= 0):
             raise InputError(
-                "n_sigma must be > 0, lateral_m and behind_m >= 0, got "
-                f"{self.n_sigma}, {self.lateral_m}, {self.behind_m}"
+                "n_sigma must be > 0, spread_m, ball_m and behind_m >= 0, got "
+                f"{self.n_sigma}, {self.spread_m}, {self.ball_m}, {self.behind_m}"
             )
+        if self.behind_weight < 0:
+            raise InputError(f"behind_weight must be >= 0, got {self.behind_weight}")
         if not (0 < self.step_fraction <= 1 and self.min_evidence > 0):
             raise InputError("step_fraction must be in (0, 1] and min_evidence > 0")
 
@@ -259,7 +266,6 @@ class TouchModel:
         hit = np.zeros(spec.n_voxels)
         v = spec.voxel_size
         step = self.step_fraction * v
-        lo, hi = spec.roi_min, spec.roi_max
         for rho in np.unique(swept.radius):
             sel = swept.radius == rho
             self._swept(swept.starts[sel], swept.ends[sel], float(rho), spec, free)
@@ -271,12 +277,10 @@ class TouchModel:
             w_n /= w_n.sum()
             t1, t2 = _tangents(n)
             ang = np.arange(6) * (np.pi / 3.0)
-            ring = (
-                [(0.0, 0.0, 0.4)]
-                if self.lateral_m == 0
-                else [(0.0, 0.0, 0.4)]
-                + [(self.lateral_m * math.cos(q), self.lateral_m * math.sin(q), 0.1) for q in ang]
-            )
+            r_s = self.spread_m
+            ring = [(0.0, 0.0, 0.4)]
+            if r_s > 0:
+                ring += [(r_s * math.cos(q), r_s * math.sin(q), 0.1) for q in ang]
             scale = 1.0 / sum(w for *_, w in ring)
             for x, y, w in ring:
                 centre = p + x * t1 + y * t2
@@ -284,18 +288,18 @@ class TouchModel:
                 keys = spec.flat_keys(pts.reshape(-1, 3))
                 ww = np.broadcast_to(w * scale * w_n, (len(p), m)).reshape(-1)
                 _add(hit, keys[keys >= 0], ww[keys >= 0])
-            if self.behind_m > 0:
-                a = np.zeros(len(p))
-                b = np.full(len(p), self.behind_m)
-                a, b = _clip(p, n, a, b, lo, hi)
-                grid = _Rays(spec, p, n)
-                for idx, t, dl in _samples(a, b, step):
-                    _add(hit, grid.keys(idx, t), dl / v * self.behind_weight)
+            if self.behind_m > 0 and self.behind_weight > 0:
+                # a ball of radius ball_m tangent to the surface at the contact, from the
+                # inside, swept to behind_m deep: inside any object whose curvature radius
+                # is at least ball_m
+                rho = min(self.ball_m, self.behind_m / 2)
+                p0, p1 = p + n * rho, p + n * (self.behind_m - rho)
+                self._swept(p0, p1, rho, spec, hit, self.behind_weight)
         return free, hit
 
-    def _swept(self, p0, p1, rho, spec: GridSpec, free: np.ndarray) -> None:
-        """Free evidence of capsules: one unit per voxel length of the axis, spread over a
-        ball of radius ``rho`` sampled on a lattice of the step's spacing."""
+    def _swept(self, p0, p1, rho, spec: GridSpec, out: np.ndarray, weight: float = 1.0) -> None:
+        """Evidence of capsules into ``out``: ``weight`` per voxel length of the axis, spread
+        over a ball of radius ``rho`` sampled on a lattice of 2/3 voxel spacing."""
         v = spec.voxel_size
         step = self.step_fraction * v
         vec = p1 - p0
@@ -304,10 +308,12 @@ class TouchModel:
         u = np.where(length[:, None] > 0, vec / np.maximum(length, 1e-300)[:, None], 0.0)
         u[length == 0, 0] = 1.0
         length = np.maximum(length, step * 1e-3)
-        k = np.arange(-int(rho / step), int(rho / step) + 1) * step
+        # the ball's lattice: 2/3 of the voxel's spacing (coarser misses voxels at its rim)
+        h = v * 2.0 / 3.0
+        k = np.arange(-int(rho / h), int(rho / h) + 1) * h
         ball = np.stack(np.meshgrid(k, k, k, indexing="ij"), -1).reshape(-1, 3)
         ball = ball[np.linalg.norm(ball, axis=1) <= rho + 1e-12] if rho > 0 else np.zeros((1, 3))
-        share = (step / v) ** 2 if rho > 0 else 1.0
+        share = (h / v) ** 2 if rho > 0 else 1.0
         lo, hi = spec.roi_min - rho, spec.roi_max + rho
         a, b = _clip(p0, u, 0.0, length, lo, hi)
         chunk = max(_CHUNK_SAMPLES // len(ball), 1)
@@ -315,8 +321,8 @@ class TouchModel:
             centre = p0[idx] + u[idx] * t[:, None]
             pts = (centre[:, None, :] + ball[None, :, :]).reshape(-1, 3)
             keys = spec.flat_keys(pts)
-            w = np.repeat(dl / v * share, len(ball))
-            _add(free, keys[keys >= 0], w[keys >= 0])
+            w = np.repeat(dl / v * (share * weight), len(ball))
+            _add(out, keys[keys >= 0], w[keys >= 0])
 
     def updates(
         self,

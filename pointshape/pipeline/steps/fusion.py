@@ -79,8 +79,12 @@ class TouchMapParams(StepParams):
     max_voxels: int = Field(30_000_000, ge=1, description="largest grid allowed")
     rule: UpdateRule = Field(default_factory=UpdateRule)
     clearance_m: float = Field(0.002, ge=0, le=0.1, description="free space stops before a contact")
-    lateral_m: float = Field(0.0015, ge=0, le=0.05, description="contact patch radius")
-    behind_m: float = Field(0.004, ge=0, le=0.1, description="occupied depth behind a contact")
+    spread_m: float = Field(0.0015, ge=0, le=0.05, description="hit spread across the normal")
+    ball_m: float = Field(
+        0.004, ge=0, le=0.05, description="radius of the occupied ball tangent at a contact"
+    )
+    behind_m: float = Field(0.02, ge=0, le=0.5, description="occupied depth behind a contact")
+    behind_weight: float = Field(0.5, ge=0, le=10, description="per voxel length")
     n_sigma: float = Field(3.0, gt=0, le=10)
     floor_rms_m: float = Field(8e-4, gt=0, le=0.1, description="tracker 3-D RMS error floor")
     rms_per_speed_s: float = Field(2.21e-3, ge=0, le=1, description="tracker error per m/s")
@@ -154,7 +158,13 @@ def touch_map(ctx: RunContext, p: TouchMapParams) -> None:
     except InputError as exc:
         raise ConfigError(f"step {ctx.step}: {exc}") from None
     params = OccupancyParams(**p.rule.model_dump())
-    model = TouchModel(p.n_sigma, p.lateral_m, p.behind_m)
+    model = TouchModel(
+        n_sigma=p.n_sigma,
+        spread_m=p.spread_m,
+        ball_m=p.ball_m,
+        behind_m=p.behind_m,
+        behind_weight=p.behind_weight,
+    )
     state = fusion_state(ctx)
     state.spec, state.params = spec, params
     state.maps = {"tactile": build(contacts, swept, spec, params, model)}
@@ -178,6 +188,8 @@ class StereoMapParams(StepParams):
     free_margin_sigma: float = Field(0.0, ge=0, le=10)
     hit_beats_miss: bool = False
     hit_min: float = Field(0.5, gt=0)
+    behind_m: float = Field(0.02, ge=0, le=0.5, description="occupied depth behind a hit")
+    behind_weight: float = Field(0.5, ge=0, le=10, description="per voxel length")
 
 
 @register_step(StereoMapParams)
@@ -239,7 +251,7 @@ class FuseMapsParams(StepParams):
 
     op: Literal["fuse_maps"] = "fuse_maps"
     smoothing_voxels: float = Field(1.0, ge=0, le=10, description="normalized convolution sigma")
-    min_certainty: float = Field(0.5, gt=0, le=1)
+    min_certainty: float = Field(0.3, gt=0, le=1, description="of all 8 corners of a cube")
 
 
 @register_step(FuseMapsParams)
