@@ -125,7 +125,11 @@ def _analytic_depth(obj, K, cam2world, w, h):
     t_table = np.where(d[:, 2] < 0, -o[2] / np.minimum(d[:, 2], -1e-12), np.inf)
     t_obj = np.where(hit, t, np.inf)
     depth = np.minimum(t_obj, t_table)
-    which = np.where(t_obj < t_table, obj.distances(o + depth[:, None] * d).argmin(axis=1), -1)
+    which = np.where(
+        t_obj < t_table,
+        obj.distances(o + np.where(np.isfinite(depth), depth, 0.0)[:, None] * d).argmin(axis=1),
+        -1,
+    )
     return depth.reshape(h, w), which.reshape(h, w)
 
 
