@@ -141,6 +141,11 @@ class StereoModel:
         See ``hit_beats_miss``.
     min_evidence : float
         A voxel is observed when its free plus hit evidence reaches this.
+    centre_shift : float
+        The evidence is laid out as if each point were this many voxels deeper: a hit
+        fills its voxel, and marching cubes between voxel centres puts the surface about
+        a voxel in front of the point otherwise (on a plane at known depth: 0 gives
+        -1.8 mm, 0.5 gives -0.8 mm, 1 gives +0.2 mm at 2 mm voxels).
     behind_m, behind_weight : float
         Occupied evidence on the ray beyond the endpoint, to ``behind_m`` past it,
         ``behind_weight`` per voxel length (the object goes on behind its surface):
@@ -155,6 +160,7 @@ class StereoModel:
     min_evidence: float = 0.1
     behind_m: float = 0.02
     behind_weight: float = 0.5
+    centre_shift: float = 1.0
 
     def __post_init__(self) -> None:
         if not (self.behind_m >= 0 and self.behind_weight >= 0):
@@ -181,6 +187,10 @@ class StereoModel:
         o, s, r, u = o[keep], s[keep], r[keep], vec[keep] / r[keep, None]
         lo, hi = spec.roi_min, spec.roi_max
         v = spec.voxel_size
+        # voxel values stand for their centres, between which marching cubes interpolates;
+        # a hit fills its whole voxel, so the level set lies about a voxel in front of the
+        # point: the evidence is laid out centre_shift voxels deeper (docs/fusion.md)
+        r = r + self.centre_shift * v
         step = self.step_fraction * v
         band = self.n_sigma * s
         margin = self.free_margin_sigma * s
