@@ -80,3 +80,57 @@ def evaluate_reconstruction_cmd(
         )
     if json_:
         print_json_line(report)
+
+
+@evaluate_app.command("stereo-depth")
+def evaluate_stereo_depth_cmd(
+    pair_dir: Annotated[
+        Path,
+        typer.Argument(
+            metavar="PAIR_DIR",
+            help="A simulated parallel pair: left.png, right.png, rig.json, depth.npy.",
+        ),
+    ],
+    truth: Annotated[Path, typer.Argument(metavar="TRUTH.json", help="The session's truth.json.")],
+    matcher: Annotated[
+        str,
+        typer.Option(
+            help="sgbm (compute_disparity, the default), sgbm-raw (OpenCV 3-way SGBM, no "
+            "post-processing), sgbm-raw-flipped (the same on the images upside down), "
+            "sgbm-raw-hh (8 paths)."
+        ),
+    ] = "sgbm",
+    ndisp: Annotated[int, typer.Option(help="Disparity range, a multiple of 16.")] = 144,
+    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object last.")] = False,
+) -> None:
+    """Per-pixel errors of a simulated pair's stereo points against its depth truth, on the
+    object's lids (inner part, 3 mm rim band), its sides and the table."""
+    from pointshape.evaluation import MATCHERS, evaluate_pair, load_truth
+
+    if matcher not in MATCHERS:
+        raise typer.BadParameter(f"expected one of {', '.join(MATCHERS)}", param_hint="--matcher")
+    if ndisp <= 0 or ndisp % 16:
+        raise typer.BadParameter(
+            f"must be a positive multiple of 16, got {ndisp}", param_hint="--ndisp"
+        )
+    report = evaluate_pair(pair_dir, load_truth(truth), matcher, ndisp)
+    typer.echo(f"{pair_dir} ({matcher}): stereo z minus true z per pixel")
+    typer.echo(
+        f"{'region':<10}{'pixels':>8}{'median_mm':>11}{'p10_mm':>9}{'p90_mm':>9}"
+        f"{'disp_px':>9}{'grad_px/row':>12}{'>3mm':>7}{'lost':>7}{'far':>6}"
+    )
+    for name in ("lid", "lid_rim", "side", "table"):
+        r = report[name]
+        if not r["n_pixels"]:
+            typer.echo(f"{name:<10}{0:>8}")
+            continue
+        z = r["z_error_m"]
+        far = "-" if r["far_side_of_lost"] is None else f"{r['far_side_of_lost']:.2f}"
+        typer.echo(
+            f"{name:<10}{r['n_pixels']:>8}{z['median'] * 1000:>+11.2f}{z['p10'] * 1000:>+9.2f}"
+            f"{z['p90'] * 1000:>+9.2f}{r['disparity_error_px']:>+9.3f}"
+            f"{r['gradient_px_per_row']:>+12.2f}{r['share_over_3mm']:>7.3f}"
+            f"{r['share_lost_to_background']:>7.3f}{far:>6}"
+        )
+    if json_:
+        print_json_line(report)

@@ -29,6 +29,12 @@ from pointshape.evaluation._scores import (
     score_occupancy,
     score_points,
 )
+from pointshape.evaluation._stereo import (
+    MATCHERS,
+    evaluate_pair,
+    pair_disparity,
+    stereo_depth_errors,
+)
 from pointshape.evaluation._truth import (
     TrueShape,
     load_truth,
@@ -42,15 +48,18 @@ __all__ = [
     "COMPLETENESS_THRESHOLD_M",
     "ECE_BINS",
     "MAP_NAMES",
+    "MATCHERS",
     "NEAR_MARGIN_M",
     "SUPPORT_CLEARANCE_M",
     "TrueShape",
     "accuracy",
     "calibration",
+    "evaluate_pair",
     "evaluate_run",
     "load_truth",
     "mesh_distance",
     "near_mask",
+    "pair_disparity",
     "poisson_mesh",
     "read_mesh_file",
     "read_occupancy",
@@ -60,6 +69,7 @@ __all__ = [
     "score_mesh",
     "score_occupancy",
     "score_points",
+    "stereo_depth_errors",
     "surface_mesh",
     "true_shape",
 ]
