@@ -12,6 +12,7 @@ See docs/fusion.md for the sensor models and the independent-sensors assumption.
 
 from pointshape.fusion._export import (
     read_occupancy_npz,
+    write_map_mesh,
     write_occupancy_bt,
     write_occupancy_npz,
     write_occupied_ply,
@@ -44,6 +45,7 @@ __all__ = [
     "smooth_log_odds",
     "stereo_map",
     "touch_map",
+    "write_map_mesh",
     "write_occupancy_bt",
     "write_occupancy_npz",
     "write_occupied_ply",

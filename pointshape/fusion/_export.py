@@ -10,7 +10,33 @@ import numpy as np
 from pointshape.errors import DataFormatError, InputError
 from pointshape.fusion._grid import GridSpec, OccupancyMap, OccupancyParams
 
-__all__ = ["read_occupancy_npz", "write_occupancy_bt", "write_occupancy_npz", "write_occupied_ply"]
+__all__ = [
+    "read_occupancy_npz",
+    "write_map_mesh",
+    "write_occupancy_bt",
+    "write_occupancy_npz",
+    "write_occupied_ply",
+]
+
+
+def write_map_mesh(path: str | Path, vertices, triangles, color) -> Path:
+    """A map's mesh as PLY or OBJ (``primitives.meshes.write_mesh``); an empty mesh (a map
+    with no surface) as a valid file with no vertices, which Open3D cannot write."""
+    from pointshape.io.outdir import atomic_write_text
+    from pointshape.primitives.meshes import write_mesh
+
+    path = Path(path)
+    if len(triangles):
+        return write_mesh(path, vertices, triangles, color)
+    if path.suffix.lower() == ".ply":
+        text = (
+            "ply\nformat ascii 1.0\ncomment empty: the map has no surface\n"
+            "element vertex 0\nproperty double x\nproperty double y\nproperty double z\n"
+            "element face 0\nproperty list uchar int vertex_indices\nend_header\n"
+        )
+    else:
+        text = "# empty: the map has no surface\n"
+    return atomic_write_text(path, text)
 
 
 def write_occupancy_npz(path: str | Path, m: OccupancyMap) -> Path:

@@ -314,8 +314,12 @@ class ExportFusionParams(StepParams):
 
 @register_step(ExportFusionParams)
 def export_fusion(ctx: RunContext, p: ExportFusionParams) -> None:
-    from pointshape.fusion import write_occupancy_bt, write_occupancy_npz, write_occupied_ply
-    from pointshape.primitives.meshes import write_mesh
+    from pointshape.fusion import (
+        write_map_mesh,
+        write_occupancy_bt,
+        write_occupancy_npz,
+        write_occupied_ply,
+    )
 
     state = fusion_state(ctx)
     if "fused" not in state.maps:
@@ -332,7 +336,7 @@ def export_fusion(ctx: RunContext, p: ExportFusionParams) -> None:
         files.append(f"{name}_occupancy.npz")
         V, F = state.meshes.get(name, (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)))
         for fmt in ("ply", "obj") if name == "fused" else ("ply",):
-            write_mesh(ctx.output(f"{name}_mesh.{fmt}"), V, F, MESH_RGB[name])
+            write_map_mesh(ctx.output(f"{name}_mesh.{fmt}"), V, F, MESH_RGB[name])
             files.append(f"{name}_mesh.{fmt}")
     write_occupied_ply(ctx.output("fused_occupancy.ply"), state.maps["fused"])
     files.append("fused_occupancy.ply")
