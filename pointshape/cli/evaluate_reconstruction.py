@@ -78,6 +78,12 @@ def evaluate_reconstruction_cmd(
             f"{_num(o.get('brier')):>7}{_num(o.get('ece')):>7}"
             f"{o.get('n_observed', '-'):>10}"
         )
+    parts = [(name, m) for name, m, _ in rows if m and m.get("completeness_by_part")]
+    if parts:
+        typer.echo("completeness by part (primitive of the truth):")
+    for name, m in parts:
+        by_part = ", ".join(f"{k} {v:.3f}" for k, v in m["completeness_by_part"].items())
+        typer.echo(f"  {name:<24}{by_part}")
     if json_:
         print_json_line(report)
 

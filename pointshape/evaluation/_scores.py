@@ -84,14 +84,22 @@ def score_mesh(
     """
     n_tri = len(mesh.triangles)
     if n_tri == 0:
-        comp = 0.0
+        covered = np.zeros(len(truth.samples), bool)
         pts = np.empty((0, 3))
     else:
-        comp = float(np.mean(mesh_distance(mesh, truth.samples) <= threshold_m))
+        covered = mesh_distance(mesh, truth.samples) <= threshold_m
         pts = sample_mesh(mesh, MESH_SAMPLES_PER_MM2, seed, max_points=500_000)
-    return {"kind": "mesh", "n_triangles": int(n_tri), "completeness": comp} | accuracy(
-        pts, truth, threshold_m, margin_m
+    return (
+        {"kind": "mesh", "n_triangles": int(n_tri)}
+        | _completeness(covered, truth)
+        | accuracy(pts, truth, threshold_m, margin_m)
     )
+
+
+def _completeness(covered: np.ndarray, truth: TrueShape) -> dict[str, Any]:
+    """``completeness`` and ``completeness_by_part`` (per primitive of the truth)."""
+    parts = {n: float(covered[m].mean()) for n, m in truth.sample_parts.items()}
+    return {"completeness": float(covered.mean()), "completeness_by_part": parts}
 
 
 def score_points(
@@ -107,11 +115,15 @@ def score_points(
 
     p = _points(points, "points")
     if len(p) == 0:
-        comp = 0.0
+        covered = np.zeros(len(truth.samples), bool)
     else:
         d, _ = cKDTree(p).query(truth.samples, distance_upper_bound=threshold_m * 1.0001)
-        comp = float(np.mean(d <= threshold_m))
-    return {"kind": "points", "completeness": comp} | accuracy(p, truth, threshold_m, margin_m)
+        covered = d <= threshold_m
+    return (
+        {"kind": "points"}
+        | _completeness(covered, truth)
+        | accuracy(p, truth, threshold_m, margin_m)
+    )
 
 
 def calibration(

@@ -193,6 +193,16 @@ class TrueShape:
     source: str = "<memory>"
     support_is_solid: bool = True
     _bounds: tuple[np.ndarray, np.ndarray] = field(default=None, repr=False)  # type: ignore[assignment]
+    _parts: dict[str, np.ndarray] = field(default=None, repr=False)  # type: ignore[assignment]
+
+    @property
+    def sample_parts(self) -> dict[str, np.ndarray]:
+        """Masks of :attr:`samples` by the primitive whose surface each lies on (nearest)."""
+        if self._parts is None:
+            near = np.abs(self.object.distances(self.samples)).argmin(axis=1)
+            names = [p.name for p in self.object.primitives]
+            self._parts = {n: near == i for i, n in enumerate(names) if np.any(near == i)}
+        return self._parts
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

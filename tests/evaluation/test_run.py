@@ -54,6 +54,7 @@ def test_evaluate_run_scores_each_map(run_dir, bottle_truth):
     assert sorted(r["maps"]) == ["fused", "stereo", "tactile"]
     fused = r["maps"]["fused"]
     assert fused["mesh"]["completeness"] == 1.0 and fused["mesh"]["p90_m"] < 1e-5
+    assert fused["mesh"]["completeness_by_part"] == {"body": 1.0, "shoulder": 1.0, "neck": 1.0}
     assert fused["occupancy"]["brier"] == pytest.approx(0.0, abs=1e-12)
     assert r["maps"]["stereo"]["occupancy"]["brier"] == pytest.approx(1.0)
     assert "mesh" not in r["maps"]["stereo"]
@@ -200,3 +201,14 @@ def test_malformed_meshes(tmp_path, bottle_truth):
     o3d.io.write_triangle_mesh(str(tmp_path / "mm.ply"), mm)
     with pytest.raises(DataFormatError, match="expected metres"):
         read_mesh_file(tmp_path / "mm.ply")
+
+
+def test_completeness_by_part(bottle_truth):
+    """Only the neck: its part is covered, the body is not (but for the band next to it)."""
+    from pointshape.evaluation import score_points
+
+    neck = bottle_truth.sample_parts["neck"]
+    s = score_points(bottle_truth.samples[neck], bottle_truth)
+    assert s["completeness_by_part"]["neck"] == 1.0
+    assert s["completeness_by_part"]["body"] == 0.0
+    assert 0.0 < s["completeness_by_part"]["shoulder"] < 0.2
