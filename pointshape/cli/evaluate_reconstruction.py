@@ -41,6 +41,14 @@ def evaluate_reconstruction_cmd(
             "reconstruction of the union, from the same folder.",
         ),
     ] = False,
+    object_only: Annotated[
+        bool,
+        typer.Option(
+            "--object-only",
+            help="Voxels: only the object is solid (default: the table below the object's "
+            "lowest point is solid too).",
+        ),
+    ] = False,
     json_: Annotated[bool, typer.Option("--json", help="Print one JSON object last.")] = False,
 ) -> None:
     """Score each map of a fusion run: completeness (share of the true surface within 3 mm,
@@ -48,8 +56,9 @@ def evaluate_reconstruction_cmd(
     near the object to the truth), Brier score and ECE (10 bins) of the observed voxels."""
     from pointshape.evaluation import evaluate_run, load_truth
 
-    true = load_truth(truth)
+    true = load_truth(truth, support_is_solid=not object_only)
     report = evaluate_run(run_dir, true)
+    report["support_is_solid"] = not object_only
     if baselines:
         from pointshape.evaluation import score_baselines
 

@@ -212,3 +212,14 @@ def test_completeness_by_part(bottle_truth):
     assert s["completeness_by_part"]["neck"] == 1.0
     assert s["completeness_by_part"]["body"] == 0.0
     assert 0.0 < s["completeness_by_part"]["shoulder"] < 0.2
+
+
+def test_object_only_counts_the_table_as_free(run_dir, capsys):
+    """The grid marks the voxels under the table solid: right by default, wrong with
+    --object-only."""
+    code = main(["evaluate", "reconstruction", str(run_dir), TRUTH, "--object-only", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["support_is_solid"] is False
+    assert report["maps"]["fused"]["occupancy"]["brier"] > 0.05
