@@ -35,6 +35,8 @@ from pointshape.sim.objects import (
     TorusSegment,
     load_object,
     object_from_mapping,
+    object_from_truth,
+    primitive_from_truth,
     resolve_object,
 )
 from pointshape.sim.writer import write_simulation
@@ -59,6 +61,8 @@ __all__ = [
     "contact_shares",
     "load_object",
     "object_from_mapping",
+    "object_from_truth",
+    "primitive_from_truth",
     "resolve_object",
     "sensor_rotation",
     "simulate_exploration",
