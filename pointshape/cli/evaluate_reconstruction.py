@@ -92,7 +92,7 @@ def evaluate_reconstruction_cmd(
         typer.echo("completeness by part (primitive of the truth):")
     for name, m in parts:
         by_part = ", ".join(f"{k} {v:.3f}" for k, v in m["completeness_by_part"].items())
-        typer.echo(f"  {name:<24}{by_part}")
+        typer.echo(f"  {name:<26}{by_part}")
     if json_:
         print_json_line(report)
 
