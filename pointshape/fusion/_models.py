@@ -2,8 +2,9 @@
 
 Both models turn their bundle into two per-voxel amounts for one scan:
 
-- ``free``: how much of the voxel was seen empty, in voxel lengths of path (a ray or a
-  finger segment through a voxel adds its length inside it divided by the voxel size);
+- ``free``: how often the voxel was seen empty, in crossings (a ray or a finger segment
+  through a voxel adds its length inside it divided by the mean chord of a cube, 2/3 of
+  its edge, so a ray counts about once per voxel it crosses);
 - ``hit``: how many surface points lie in the voxel, each point's position spread by its
   own uncertainty (a stereo endpoint along its ray by ``sigma_depth``; a contact along
   its normal by the tracker error and across it by ``spread_m``), so each point adds a
@@ -40,6 +41,10 @@ __all__ = ["StereoModel", "TouchModel", "stereo_map", "touch_map"]
 #: Samples per chunk (bounds the memory of the ray sampling, ~100 bytes per sample).
 _CHUNK_SAMPLES = 2_000_000
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
+#: Mean chord of a cube crossed by random lines, in edges (Cauchy: 4 V / S = 2/3): a ray's
+#: free path through a voxel divided by it counts about once per voxel it crosses, as
+#: OctoMap's one update per ray.
+_MEAN_CHORD = 2.0 / 3.0
 
 
 def _clip(o: np.ndarray, u: np.ndarray, t0, t1, lo, hi) -> tuple[np.ndarray, np.ndarray]:
@@ -143,9 +148,9 @@ class StereoModel:
         A voxel is observed when its free plus hit evidence reaches this.
     centre_shift : float
         The evidence is laid out as if each point were this many voxels deeper: a hit
-        fills its voxel, and marching cubes between voxel centres puts the surface about
-        a voxel in front of the point otherwise (on a plane at known depth: 0 gives
-        -1.8 mm, 0.5 gives -0.8 mm, 1 gives +0.2 mm at 2 mm voxels).
+        fills its voxel, and marching cubes between voxel centres puts the surface in
+        front of the point otherwise (a plane at known depth, 2 mm voxels: 0 gives
+        -1.0 mm, 0.5 gives -0.1 to +0.2 mm).
     behind_m, behind_weight : float
         Occupied evidence on the ray beyond the endpoint, to ``behind_m`` past it,
         ``behind_weight`` per voxel length (the object goes on behind its surface):
@@ -160,7 +165,7 @@ class StereoModel:
     min_evidence: float = 0.1
     behind_m: float = 0.02
     behind_weight: float = 0.5
-    centre_shift: float = 1.0
+    centre_shift: float = 0.5
 
     def __post_init__(self) -> None:
         if not (self.behind_m >= 0 and self.behind_weight >= 0):
@@ -188,24 +193,25 @@ class StereoModel:
         lo, hi = spec.roi_min, spec.roi_max
         v = spec.voxel_size
         # voxel values stand for their centres, between which marching cubes interpolates;
-        # a hit fills its whole voxel, so the level set lies about a voxel in front of the
-        # point: the evidence is laid out centre_shift voxels deeper (docs/fusion.md)
+        # a hit fills its whole voxel, whose centre lies on average half a voxel behind
+        # the point: the evidence is laid out centre_shift voxels deeper (docs/fusion.md)
         r = r + self.centre_shift * v
         step = self.step_fraction * v
+        chord = _MEAN_CHORD * v
         band = self.n_sigma * s
         margin = self.free_margin_sigma * s
         grid = _Rays(spec, o, u)
         # free part, before the hit band: weight = path length in voxel lengths
         a, b = _clip(o, u, 0.0, r - band - margin, lo, hi)
         for idx, t, dl in _samples(a, b, step):
-            _add(free, grid.keys(idx, t), dl / v)
+            _add(free, grid.keys(idx, t), dl / chord)
         # the band around the endpoint: hit density and the fading free evidence
         a, b = _clip(o, u, np.maximum(r - band - margin, 0.0), r + band, lo, hi)
         r32, s32 = r.astype(np.float32), s.astype(np.float32)
         for idx, t, dl in _samples(a, b, step):
             keys = grid.keys(idx, t)
             z = (t - r32[idx]) / s32[idx]
-            _add(free, keys, dl / v * ndtr(-(z + self.free_margin_sigma)))
+            _add(free, keys, dl / chord * ndtr(-(z + self.free_margin_sigma)))
             _add(hit, keys, np.exp(-0.5 * z * z) / _SQRT_2PI * dl / s32[idx])
         if self.behind_m > 0 and self.behind_weight > 0:
             a, b = _clip(o, u, r, r + self.behind_m, lo, hi)
@@ -253,7 +259,7 @@ class TouchModel:
     n_sigma: float = 3.0
     spread_m: float = 0.0015
     ball_m: float = 0.004
-    behind_m: float = 0.02
+    behind_m: float = 0.01
     step_fraction: float = 0.5
     min_evidence: float = 0.1
     behind_weight: float = 0.5
@@ -278,7 +284,7 @@ class TouchModel:
         step = self.step_fraction * v
         for rho in np.unique(swept.radius):
             sel = swept.radius == rho
-            self._swept(swept.starts[sel], swept.ends[sel], float(rho), spec, free)
+            self._swept(swept.starts[sel], swept.ends[sel], float(rho), spec, free, 1 / _MEAN_CHORD)
         if len(contacts):
             p, n, s = contacts.points, contacts.normals, contacts.sigma
             m = 2 * int(math.ceil(self.n_sigma * float(s.max()) / step)) + 1

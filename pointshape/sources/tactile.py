@@ -314,16 +314,19 @@ def select_contacts(
     anchors: np.typing.ArrayLike,
     near_m: float = 0.01,
 ) -> np.ndarray:
-    """Contacts among the samples: ``candidates`` (e.g. the mixture's inliers) within
-    ``near_m`` of an ``anchor`` (e.g. a point of a retrieved primitive).
+    """Contacts among the samples: the ``candidates`` (e.g. the mixture's inliers) linked to
+    an ``anchor`` (e.g. a point of a retrieved primitive) by a chain of candidates, each
+    within ``near_m`` of the next.
 
-    The mixture keeps dense clusters of samples as inliers, such as a hand resting
-    before the approach; anchoring them to the retrieved object drops those.
+    The mixture keeps dense clusters of samples as inliers, such as a hand resting before
+    the approach; linking them to the retrieved object drops those, and keeps parts that
+    no primitive explains (a mug's handle, a bottle's shoulder) when traced continuously.
 
     Returns
     -------
     mask : ndarray of bool, shape (n,)
     """
+    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
     p = check_points(points, min_points=0, name="points")
@@ -336,9 +339,14 @@ def select_contacts(
         )
     if not (np.isfinite(near_m) and near_m >= 0):
         raise InputError(f"near_m must be >= 0, got {near_m}")
-    if not anc.any():
+    idx = np.flatnonzero(cand)
+    if not anc.any() or idx.size == 0:
         return cand.copy()
-    d, _ = cKDTree(p[anc]).query(p[cand], k=1, distance_upper_bound=near_m * (1 + 1e-9))
+    graph = cKDTree(p[idx]).sparse_distance_matrix(
+        cKDTree(p[idx]), near_m, output_type="coo_matrix"
+    )
+    _, comp = connected_components(graph, directed=False)
+    linked = np.isin(comp, np.unique(comp[anc[idx]]))
     out = np.zeros(p.shape[0], dtype=bool)
-    out[np.flatnonzero(cand)[np.isfinite(d)]] = True
+    out[idx[linked]] = True
     return out

@@ -44,7 +44,8 @@ class TestSingleRay:
         m = self._map()
         for x in (0.001, 0.02, 0.04):
             obs, L = _value(m, (x, 0.001, 0.001))
-            assert obs and L == pytest.approx(m.params.log_miss, rel=0.05)
+            # one crossing of a voxel along its edge: 1 / (mean chord 2/3) = 1.5 misses
+            assert obs and L == pytest.approx(1.5 * m.params.log_miss, rel=0.05)
         obs, L = _value(m, (0.051, 0.001, 0.001))
         assert obs and L > 0
         obs, _ = _value(m, (0.06, 0.001, 0.001))
@@ -78,7 +79,7 @@ class TestSingleRay:
         """A ray to a wall 1 m behind the grid carves its way through and stops at the box."""
         rays = RayBundle([[-0.5, 0.001, 0.001]], [[1.5, 0.001, 0.001]], [0.05])
         f, h = StereoModel().evidence(rays, _spec())
-        assert f.sum() == pytest.approx(0.1 / VOXEL, rel=0.02) and h.sum() == 0
+        assert f.sum() == pytest.approx(1.5 * 0.1 / VOXEL, rel=0.02) and h.sum() == 0
 
     def test_bad_bundles(self):
         with pytest.raises(InputError):

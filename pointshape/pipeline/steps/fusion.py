@@ -83,7 +83,7 @@ class TouchMapParams(StepParams):
     ball_m: float = Field(
         0.004, ge=0, le=0.05, description="radius of the occupied ball tangent at a contact"
     )
-    behind_m: float = Field(0.02, ge=0, le=0.5, description="occupied depth behind a contact")
+    behind_m: float = Field(0.01, ge=0, le=0.5, description="occupied depth behind a contact")
     behind_weight: float = Field(0.5, ge=0, le=10, description="per voxel length")
     n_sigma: float = Field(3.0, gt=0, le=10)
     floor_rms_m: float = Field(8e-4, gt=0, le=0.1, description="tracker 3-D RMS error floor")
