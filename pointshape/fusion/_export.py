@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -47,21 +48,25 @@ def write_occupancy_npz(path: str | Path, m: OccupancyMap) -> Path:
     from pointshape.io.outdir import atomic_write_bytes
 
     ijk, L = m.sparse()
-    buf = io.BytesIO()
     p = m.params
-    np.savez_compressed(
-        buf,
-        origin=np.asarray(m.spec.origin, dtype=np.float64),
-        voxel_size=np.float64(m.spec.voxel_size),
-        shape=np.asarray(m.spec.shape, dtype=np.int64),
-        ijk=ijk,
-        log_odds=L,
-        prob_hit=p.prob_hit,
-        prob_miss=p.prob_miss,
-        clamp_min=p.clamp_min,
-        clamp_max=p.clamp_max,
-        occupied=p.occupied,
-    )
+    arrays = {
+        "origin": np.asarray(m.spec.origin, dtype=np.float64),
+        "voxel_size": np.float64(m.spec.voxel_size),
+        "shape": np.asarray(m.spec.shape, dtype=np.int64),
+        "ijk": ijk,
+        "log_odds": L,
+        "prob_hit": np.float64(p.prob_hit),
+        "prob_miss": np.float64(p.prob_miss),
+        "clamp_min": np.float64(p.clamp_min),
+        "clamp_max": np.float64(p.clamp_max),
+        "occupied": np.float64(p.occupied),
+    }
+    # np.savez_compressed at zlib level 1 (numpy's is fixed at 6: 3x slower, 10 % smaller)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for key, arr in arrays.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(arr), allow_pickle=False)
     return atomic_write_bytes(path, buf.getvalue())
 
 

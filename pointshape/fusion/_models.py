@@ -76,10 +76,14 @@ class _Rays:
     def keys(self, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Flat voxel keys of the points at ``t`` (metres) on rays ``idx``."""
         out = None
+        wide = np.int64 if int(np.prod(self.shape)) >= 2**31 else np.int32
         for axis in range(3):
-            c = self.g[axis][idx] + self.u[axis][idx] * t
-            i = np.clip(np.floor(c, out=c), 0, self.shape[axis] - 1).astype(np.int32)
-            out = i.astype(np.int64) if out is None else out * self.shape[axis] + i
+            c = self.u[axis][idx] * t
+            c += self.g[axis][idx]
+            np.floor(c, out=c)
+            np.clip(c, 0, self.shape[axis] - 1, out=c)
+            i = c.astype(wide)
+            out = i if out is None else out * self.shape[axis] + i
         return out
 
 
@@ -135,7 +139,11 @@ class StereoModel:
     n_sigma : float
         A hit is spread over ``endpoint +- n_sigma * sigma_depth`` along its ray (Gaussian).
     step_fraction : float
-        Sampling step along the rays, as a fraction of the voxel size.
+        Sampling step along the rays near their end points, as a fraction of the voxel.
+    free_step_fraction : float
+        Sampling step of the free part before that (each sample counts for its length,
+        so a step of a voxel keeps the expected evidence of every voxel; it halves the
+        samples of the background rays that cross the ROI).
     free_margin_sigma : float
         Free evidence fades as ``1 - Phi((t - r + m sigma) / sigma)`` near the endpoint
         at range ``r`` (``m`` this margin): 0 gives the exact Gaussian complement.
@@ -159,6 +167,7 @@ class StereoModel:
 
     n_sigma: float = 3.0
     step_fraction: float = 0.5
+    free_step_fraction: float = 1.0
     free_margin_sigma: float = 0.0
     hit_beats_miss: bool = False
     hit_min: float = 0.5
@@ -173,6 +182,8 @@ class StereoModel:
                 f"behind_m and behind_weight must be >= 0, got {self.behind_m}, "
                 f"{self.behind_weight}"
             )
+        if not (0 < self.free_step_fraction <= 2):
+            raise InputError(f"free_step_fraction must be in (0, 2], got {self.free_step_fraction}")
         if not (self.n_sigma > 0 and 0 < self.step_fraction <= 1 and self.min_evidence > 0):
             raise InputError(
                 "n_sigma and min_evidence must be > 0, step_fraction in (0, 1], got "
@@ -200,23 +211,31 @@ class StereoModel:
         chord = _MEAN_CHORD * v
         band = self.n_sigma * s
         margin = self.free_margin_sigma * s
+        # one slab test per ray; rays that miss the box cost nothing more
+        a_box, b_box = _clip(o, u, 0.0, np.inf, lo, hi)
+        cross = b_box > a_box
+        o, u, r, s = o[cross], u[cross], r[cross], s[cross]
+        a_box, b_box, band, margin = a_box[cross], b_box[cross], band[cross], margin[cross]
         grid = _Rays(spec, o, u)
-        # free part, before the hit band: weight = path length in voxel lengths
-        a, b = _clip(o, u, 0.0, r - band - margin, lo, hi)
-        for idx, t, dl in _samples(a, b, step):
+        t_band = np.maximum(r - band - margin, 0.0)
+        # free part, before the hit band: weight = crossings
+        a, b = a_box, np.minimum(b_box, t_band)
+        for idx, t, dl in _samples(a, b, self.free_step_fraction * v):
             _add(free, grid.keys(idx, t), dl / chord)
-        # the band around the endpoint: hit density and the fading free evidence
-        a, b = _clip(o, u, np.maximum(r - band - margin, 0.0), r + band, lo, hi)
+        # the band around the endpoint: hit density, the fading free evidence and the
+        # occupied evidence behind the point
+        behind = self.behind_m if self.behind_weight > 0 else 0.0
+        a, b = np.maximum(a_box, t_band), np.minimum(b_box, r + np.maximum(band, behind))
         r32, s32 = r.astype(np.float32), s.astype(np.float32)
         for idx, t, dl in _samples(a, b, step):
             keys = grid.keys(idx, t)
             z = (t - r32[idx]) / s32[idx]
             _add(free, keys, dl / chord * ndtr(-(z + self.free_margin_sigma)))
-            _add(hit, keys, np.exp(-0.5 * z * z) / _SQRT_2PI * dl / s32[idx])
-        if self.behind_m > 0 and self.behind_weight > 0:
-            a, b = _clip(o, u, r, r + self.behind_m, lo, hi)
-            for idx, t, dl in _samples(a, b, step):
-                _add(hit, grid.keys(idx, t), dl / v * self.behind_weight)
+            w = np.where(np.abs(z) <= self.n_sigma, np.exp(-0.5 * z * z) / _SQRT_2PI / s32[idx], 0)
+            if behind > 0:
+                past = t - r32[idx]
+                w = w + ((past >= 0) & (past <= behind)) * np.float32(self.behind_weight / v)
+            _add(hit, keys, w * dl)
         return free, hit
 
     def updates(

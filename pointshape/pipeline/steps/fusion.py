@@ -227,7 +227,13 @@ def stereo_map(ctx: RunContext, p: StereoMapParams) -> None:
         math.inf if p.max_depth_m is None else p.max_depth_m,
     )
     model = StereoModel(
-        p.n_sigma, p.step_fraction, p.free_margin_sigma, p.hit_beats_miss, p.hit_min
+        n_sigma=p.n_sigma,
+        step_fraction=p.step_fraction,
+        free_margin_sigma=p.free_margin_sigma,
+        hit_beats_miss=p.hit_beats_miss,
+        hit_min=p.hit_min,
+        behind_m=p.behind_m,
+        behind_weight=p.behind_weight,
     )
     m = build(rays, state.spec, state.params, model) if len(rays) else None
     if m is None:
