@@ -15,7 +15,12 @@ from pointshape.fusion import (
     touch_map,
 )
 from pointshape.sources.stereo import RayBundle, depth_sigma, rays_from_disparity
-from pointshape.sources.tactile import ContactSet, SweptVolume, touch_evidence
+from pointshape.sources.tactile import (
+    ContactSet,
+    SweptVolume,
+    select_contacts,
+    touch_evidence,
+)
 
 VOXEL = 0.002
 #: A surface found by marching cubes lies within this of where it should be (metres).
@@ -206,3 +211,16 @@ class TestFingerPath:
             TouchModel(ball_m=-1)
         with pytest.raises(InputError):
             SweptVolume(np.zeros((1, 3)), np.zeros((1, 3)), [-0.1])
+
+
+class TestSelectContacts:
+    def test_a_resting_hand_far_from_the_object_is_dropped(self):
+        trace = np.stack([np.linspace(0, 0.05, 30), np.zeros(30), np.zeros(30)], axis=1)
+        handle = np.stack([0.05 + np.linspace(0.004, 0.03, 10), np.zeros(10), np.zeros(10)], 1)
+        rest = np.tile([[0.3, 0.2, 0.1]], (20, 1))
+        pts = np.vstack([trace, handle, rest])
+        cand = np.ones(len(pts), bool)
+        anchors = np.r_[np.ones(30, bool), np.zeros(30, bool)]
+        mask = select_contacts(pts, cand, anchors, near_m=0.005)
+        assert mask[:40].all() and not mask[40:].any()  # the handle is linked by its chain
+        assert not select_contacts(pts, np.zeros(len(pts), bool), anchors).any()

@@ -97,6 +97,36 @@ def test_fused_map_beats_each_sensor_on_the_wine_bottle(wine_run, datasets):
     assert maps["fused"]["occupancy"]["ece"] <= 0.15
 
 
+def test_fused_map_beats_each_sensor_on_the_mug(capsys, tmp_path, pipelines_dir, datasets):
+    """The second shipped session: only touch sees the handle and the back of the mug."""
+    pipe = _pipeline(tmp_path, pipelines_dir, render_step=False)
+    out = tmp_path / "mug"
+    code, _, err = _run(
+        capsys,
+        "run",
+        str(pipe),
+        "--input",
+        str(datasets / "mug_session" / "recording.txt"),
+        "--set",
+        "read_stereo.left=stereo/mug/left.png",
+        "--set",
+        "read_stereo.right=stereo/mug/right.png",
+        "--set",
+        "read_stereo.rig=stereo/mug/rig.json",
+        "--out",
+        str(out),
+    )
+    assert code == 0, err
+    maps = _scores(out, datasets / "mug_session" / "truth.json")
+    fused = maps["fused"]["mesh"]
+    best = max(maps["tactile"]["mesh"]["completeness"], maps["stereo"]["mesh"]["completeness"])
+    assert fused["completeness"] >= 0.85 and fused["completeness"] >= best + 0.10
+    assert fused["completeness_by_part"]["handle"] > 0.7  # touch alone closes the handle
+    assert fused["within_threshold"] >= 0.90
+    assert maps["fused"]["occupancy"]["brier"] <= 0.15
+    assert maps["fused"]["occupancy"]["ece"] <= 0.15
+
+
 @pytest.mark.parametrize(
     "setting, message",
     [
