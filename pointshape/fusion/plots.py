@@ -10,7 +10,7 @@ import numpy as np
 from pointshape.errors import InputError
 from pointshape.fusion._grid import OccupancyMap
 
-__all__ = ["plot_maps", "plot_slice"]
+__all__ = ["plot_maps", "plot_slice", "shaded_vertex_colors"]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -53,7 +53,7 @@ def plot_maps(path: str | Path, maps: Mapping[str, OccupancyMap], axis: str = "y
         P = np.where(m.observed, m.probability, -np.inf).max(axis=a)
         P = np.ma.masked_invalid(np.where(np.isfinite(P), P, np.nan))
         im = ax.imshow(P.T, origin="lower", extent=_extent(m, h, v), vmin=0, vmax=1, cmap="viridis")
-        ax.set_title(f"{name}: {m.n_occupied:,} occupied / {m.n_observed:,} observed", fontsize=9)
+        ax.set_title(f"{name}\n{m.n_occupied:,} occupied / {m.n_observed:,} observed", fontsize=9)
         ax.set_xlabel(f"{'xyz'[h]} (mm)")
         ax.set_ylabel(f"{'xyz'[v]} (mm)")
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label=f"max P(occupied) along {axis}")
@@ -96,3 +96,25 @@ def plot_slice(
         return _save(fig, Path(path))
     finally:
         plt.close(fig)
+
+
+def shaded_vertex_colors(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    rgb: tuple[float, float, float],
+    light: tuple[float, float, float] = (0.3, -1.0, 0.8),
+) -> np.ndarray:
+    """Per-vertex colours of a mesh shaded by a fixed light (two-sided Lambert, with an
+    ambient floor), for drawing it unlit: ``rgb * (0.35 + 0.65 |n . l|)``."""
+    V = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    F = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    n = np.zeros_like(V)
+    if len(F):
+        fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+        for i in range(3):
+            np.add.at(n, F[:, i], fn)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    lit = np.asarray(light, dtype=np.float64)
+    lit /= np.linalg.norm(lit)
+    shade = 0.35 + 0.65 * np.abs(n @ lit)
+    return np.clip(shade[:, None] * np.asarray(rgb, dtype=np.float64)[None, :], 0.0, 1.0)

@@ -308,7 +308,7 @@ def fuse_maps(ctx: RunContext, p: FuseMapsParams) -> None:
 
 # --- export_fusion --------------------------------------------------------------------------
 
-MESH_RGB = {"tactile": (0.85, 0.35, 0.3), "stereo": (0.3, 0.55, 0.85), "fused": (0.75, 0.75, 0.7)}
+MESH_RGB = {"tactile": (0.85, 0.35, 0.3), "stereo": (0.3, 0.55, 0.85), "fused": (0.8, 0.72, 0.55)}
 
 
 class ExportFusionParams(StepParams):
@@ -366,7 +366,7 @@ class RenderFusionParams(StepParams):
     views: list[Literal["iso", "front", "top"]] = Field(default_factory=lambda: ["iso"])
     width: int = Field(1280, ge=64, le=4096)
     height: int = Field(960, ge=64, le=4096)
-    max_points: int = Field(60_000, ge=1, description="stereo points drawn (every k-th)")
+    max_points: int = Field(8_000, ge=1, description="stereo points drawn (every k-th)")
     slice_axis: Literal["x", "y", "z"] = "x"
     slice_at_m: float | None = Field(None, description="default: the ROI's middle")
 
@@ -374,7 +374,7 @@ class RenderFusionParams(StepParams):
 @register_step(RenderFusionParams)
 def render_fusion(ctx: RunContext, p: RenderFusionParams) -> None:
     from pointshape.errors import RenderError
-    from pointshape.fusion.plots import plot_maps, plot_slice
+    from pointshape.fusion.plots import plot_maps, plot_slice, shaded_vertex_colors
     from pointshape.render import INDEX_RGB, render_scenes
 
     state = fusion_state(ctx)
@@ -387,10 +387,16 @@ def render_fusion(ctx: RunContext, p: RenderFusionParams) -> None:
     if state.stereo_points is not None and len(state.stereo_points):
         sp = state.stereo_points[:: max(1, len(state.stereo_points) // p.max_points)]
         clouds.append(
-            {"points": sp, "colors": np.tile((0.2, 0.7, 0.3), (len(sp), 1)), "point_size": 2}
+            {"points": sp, "colors": np.tile((0.1, 0.65, 0.25), (len(sp), 1)), "point_size": 2}
         )
     V, F = state.meshes["fused"]
-    meshes = [{"vertices": V, "triangles": F, "color": MESH_RGB["fused"]}] if len(F) else []
+    # drawn unlit with its own shading: the renderer's head light washes lit meshes out
+    shade = shaded_vertex_colors(V, F, MESH_RGB["fused"]) if len(F) else None
+    meshes = (
+        [{"vertices": V, "triangles": F, "vertex_colors": shade, "shading": "unlit"}]
+        if len(F)
+        else []
+    )
     files = (
         [f"{p.name}_mesh.png"] if len(p.views) == 1 else [f"{p.name}_mesh_{v}.png" for v in p.views]
     )
