@@ -224,3 +224,19 @@ class TestSelectContacts:
         mask = select_contacts(pts, cand, anchors, near_m=0.005)
         assert mask[:40].all() and not mask[40:].any()  # the handle is linked by its chain
         assert not select_contacts(pts, np.zeros(len(pts), bool), anchors).any()
+
+
+class TestHitBeatsMiss:
+    def test_a_hit_voxel_takes_no_free_update_from_the_scan(self):
+        """OctoMap's rule: a ray ending in a voxel other rays pass through."""
+        ends = [[0.051, 0.001, 0.001], [0.091, 0.001, 0.001], [0.091, 0.001, 0.001]]
+        rays = RayBundle([[-0.5, 0.001, 0.001]] * 3, ends, [0.0005] * 3)
+        spec = _spec()
+        soft = stereo_map(rays, spec, model=StereoModel(behind_m=0, centre_shift=0))
+        octo = stereo_map(
+            rays, spec, model=StereoModel(behind_m=0, centre_shift=0, hit_beats_miss=True)
+        )
+        _, l_soft = _value(soft, (0.051, 0.001, 0.001))
+        _, l_octo = _value(octo, (0.051, 0.001, 0.001))
+        assert l_octo > l_soft
+        assert l_octo > 0.8 * octo.params.log_hit  # (most of) the hit, no miss
