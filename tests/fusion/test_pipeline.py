@@ -73,6 +73,8 @@ def test_fusion_pipeline_writes_the_contract(wine_run):
     )
     assert {"stereo", "tactile", "fuse", "mesh"} <= set(fus["seconds"])
     assert fus["stereo_empty"] is False
+    assert 1000 < fus["n_contacts"] < fus["n_samples"] == 1800
+    assert fus["n_rays"] > fus["n_stereo_points_in_roi"] > 10_000
     with np.load(out / "fused_occupancy.npz") as z:
         assert z["ijk"].dtype == np.int32 and len(z["ijk"]) == fus["fused"]["n_observed"]
         assert np.allclose(z["origin"], lo)

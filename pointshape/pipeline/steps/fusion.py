@@ -35,6 +35,7 @@ class FusionState:
     touch_points: np.ndarray | None = None
     stereo_points: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
 
 
 def fusion_state(ctx: RunContext) -> FusionState:
@@ -169,6 +170,7 @@ def touch_map(ctx: RunContext, p: TouchMapParams) -> None:
     state.spec, state.params = spec, params
     state.maps = {"tactile": build(contacts, swept, spec, params, model)}
     state.touch_points = contacts.points
+    state.counts.update(n_samples=len(touch), n_contacts=len(contacts), n_swept_segments=len(swept))
     state.seconds["tactile"] = time.perf_counter() - t0
 
 
@@ -241,6 +243,7 @@ def stereo_map(ctx: RunContext, p: StereoMapParams) -> None:
     e = rays.endpoints
     inside = np.all((e >= state.spec.roi_min) & (e <= state.spec.roi_max), axis=1)
     state.stereo_points = e[inside]
+    state.counts.update(n_rays=len(rays), n_stereo_points_in_roi=int(inside.sum()))
     if not inside.any():
         state.notes.append("no stereo point inside the ROI: the stereo map holds free space only")
     if m.n_observed == 0:
@@ -300,6 +303,7 @@ def fuse_maps(ctx: RunContext, p: FuseMapsParams) -> None:
             }
             for name, m in state.maps.items()
         },
+        **state.counts,
         "stereo_empty": "stereo" not in state.maps or state.maps["stereo"].n_observed == 0,
         "notes": list(state.notes),
         "seconds": {k: round(v, 4) for k, v in state.seconds.items()},
