@@ -76,7 +76,7 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
             radius=_positive(prim.radius, "radius", prim), resolution=max(resolution // 2, 2)
         )
         verts = np.asarray(mesh.vertices) + center
-        return verts, np.asarray(mesh.triangles, dtype=np.int32)
+        return verts, np.asarray(mesh.triangles, dtype=np.int32).reshape(-1, 3)
     if prim.type == "cylinder":
         mesh = o3d.geometry.TriangleMesh.create_cylinder(
             radius=_positive(prim.radius, "radius", prim),
@@ -84,7 +84,10 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
             resolution=resolution,
             split=1,
         )
-        local, tris = np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int32)
+        local, tris = (
+            np.asarray(mesh.vertices),
+            np.asarray(mesh.triangles, dtype=np.int32).reshape(-1, 3),
+        )
     else:
         if prim.extent is None:
             raise InputError("cannot mesh a plane without an extent")
@@ -95,7 +98,7 @@ def primitive_mesh(prim: Primitive, resolution: int = 48) -> tuple[np.ndarray, n
         t = float(prim.thickness or 0.0) or max(2e-3 * max(w, d), 1e-5)
         mesh = o3d.geometry.TriangleMesh.create_box(w, d, t)  # corner at the origin
         local = np.asarray(mesh.vertices) - [w / 2, d / 2, t / 2]
-        tris = np.asarray(mesh.triangles, dtype=np.int32)
+        tris = np.asarray(mesh.triangles, dtype=np.int32).reshape(-1, 3)
     return local @ frame.T + center, tris
 
 
@@ -186,13 +189,19 @@ def write_mesh(
     return path
 
 
-def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a PLY/OBJ triangle mesh back into ``(vertices, triangles)`` arrays."""
+def read_mesh(path: str | Path, allow_empty: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Read a PLY/OBJ triangle mesh back into ``(vertices, triangles)`` arrays.
+
+    ``allow_empty`` accepts a mesh with no vertices (an empty occupancy map's mesh is written
+    as a valid empty file); otherwise it is a :class:`DataFormatError`.
+    """
     o3d = _o3d()
     path = Path(path)
     if not path.is_file():
         raise DataFormatError("file not found", path=path)
     mesh = o3d.io.read_triangle_mesh(str(path))
-    if len(mesh.vertices) == 0:
+    if len(mesh.vertices) == 0 and not allow_empty:
         raise DataFormatError("no vertices could be read", path=path)
-    return np.asarray(mesh.vertices), np.asarray(mesh.triangles, dtype=np.int32)
+    return np.asarray(mesh.vertices).reshape(-1, 3), np.asarray(
+        mesh.triangles, dtype=np.int32
+    ).reshape(-1, 3)

@@ -237,8 +237,9 @@ def _fusion_meshes(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray, tupl
     for filename in FUSION_MESHES:
         path = folder / filename
         if path.is_file():
-            verts, tris = read_mesh(path)
-            out[path.stem] = (verts, tris, colours[filename.split("_")[0]])
+            verts, tris = read_mesh(path, allow_empty=True)
+            if len(tris):  # an empty map (no stereo point in the ROI) draws nothing
+                out[path.stem] = (verts, tris, colours[filename.split("_")[0]])
     return out
 
 
