@@ -35,6 +35,7 @@ ROWS: dict[str, int] = {
     "fusion": 2,
     "render": 3,
     "sim": 3,
+    "evaluation": 3,  # scores against the simulator's truth; never imports fusion
     "pipeline": 4,
     "batch": 4,
     "cli": 5,

@@ -129,6 +129,12 @@ def test_a_rerender_gives_the_shipped_images(tmp_path):
     both = np.isfinite(da) & np.isfinite(db)
     assert both.mean() > 0.99 * np.isfinite(db).mean()
     assert np.median(np.abs(da[both] - db[both])) < RERENDER_DEPTH_TOL_M
-    assert (tmp_path / "stereo" / "mug" / "rig.json").read_text() == (
-        SESSION / "stereo" / "mug" / "rig.json"
-    ).read_text()
+    # the rig by value: its transforms are composed, so the last bit of a float may differ
+    made = json.loads((tmp_path / "stereo" / "mug" / "rig.json").read_text())
+    shipped = json.loads((SESSION / "stereo" / "mug" / "rig.json").read_text())
+    assert made.keys() == shipped.keys()
+    for key, value in shipped.items():
+        if isinstance(value, str | bool) or value is None:
+            assert made[key] == value, key
+        else:
+            np.testing.assert_allclose(made[key], value, rtol=0, atol=1e-12, err_msg=key)
