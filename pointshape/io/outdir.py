@@ -64,6 +64,27 @@ def _is_within(child: Path, parent: Path) -> bool:
     return True
 
 
+def path_inside(root: str | Path, relative: str) -> Path:
+    """``root / relative``, refused unless it lies inside ``root``: the one check of every output.
+
+    An absolute path, ``..`` that climbs out, a symbolic link that points out, an empty
+    name or a NUL byte is a :class:`~pointshape.errors.ConfigError`. Every file a pipeline
+    step writes passes here (through ``RunContext.output``).
+    """
+    root = Path(root)
+    if not isinstance(relative, str) or not relative.strip() or "\0" in relative:
+        raise ConfigError(f"output {relative!r} is not a file name")
+    rel = Path(relative)
+    base = root.resolve()
+    target = (base / rel).resolve()
+    if rel.is_absolute() or target == base or not _is_within(target, base):
+        raise ConfigError(
+            f"output {relative!r} lies outside the run folder {root}; "
+            "output names must be plain file names"
+        )
+    return root / rel
+
+
 def check_output_dir(final: str | Path, inputs: Sequence[str | Path] = ()) -> Path:
     """Refuse an output folder that would overwrite user data or write into an input's folder."""
     final = Path(final).resolve()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 from typing import Annotated, Any, Union
 
@@ -10,8 +11,18 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from pointshape.errors import ConfigError
-from pointshape.io.yamlio import Lines, format_validation_error, load_mapping
+from pointshape.io.yamlio import Lines, format_validation_error, line_of, load_mapping
 from pointshape.pipeline.registry import StepParams, steps
+
+#: A name that becomes a cloud key or a file name in the run folder: letters, digits, ``_``,
+#: ``.``, ``-``, not starting with a dot (no ``..``, no hidden files), at most 100 characters.
+PLAIN_NAME = r"^[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}$"
+_PLAIN = re.compile(PLAIN_NAME)
+#: Step parameters that name a cloud, a mesh or an output file (a list: each item). Every
+#: step's keys of these names are checked, so a new step that reuses them is covered.
+NAME_FIELDS = frozenset(
+    {"output", "cloud", "name", "overlay", "components_cloud", "combined", "markers", "pairs_name"}
+)
 
 
 class PipelineHeader(BaseModel):
@@ -19,7 +30,7 @@ class PipelineHeader(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    name: str = Field(pattern=PLAIN_NAME)
     description: str = ""
     #: Default input (file or folder), relative to the pipeline file; ``--input`` overrides it.
     input: str | None = None
@@ -111,6 +122,42 @@ def apply_override(data: dict[str, Any], assignment: str) -> dict[str, Any]:
     return data
 
 
+def _name_problems(data: dict[str, Any], source: str, lines: Lines) -> list[tuple[str, str]]:
+    """``(key path, message)`` for every name (pipeline ``name``, :data:`NAME_FIELDS`) not plain.
+
+    Checked on the raw mapping so that a step's own pattern and this one give one message,
+    and so that a name can never carry a path (``../x``, ``/abs``) into the run folder.
+    """
+    found: list[tuple[tuple[Any, ...], Any]] = []
+    if "name" in data:
+        found.append((("name",), data["name"]))
+    step_list = data.get("steps")
+    for i, step in enumerate(step_list if isinstance(step_list, list) else []):
+        if not isinstance(step, dict):
+            continue
+        for key in sorted(NAME_FIELDS & {k for k in step if isinstance(k, str)}):
+            value = step[key]
+            if isinstance(value, list):
+                found.extend((("steps", i, key, j), v) for j, v in enumerate(value))
+            elif value is not None:
+                found.append((("steps", i, key), value))
+    problems = []
+    for loc, value in found:
+        if isinstance(value, str) and _PLAIN.match(value):
+            continue
+        line = line_of(lines, loc)
+        where = f"{source}:{line}" if line is not None else source
+        key = ".".join(str(p) for p in loc)
+        problems.append(
+            (
+                key,
+                f"{where}: {key}: {value!r} is not a plain name (1-100 letters, digits, '_', "
+                "'.', '-', not starting with '.'); it names a cloud or a file in the run folder",
+            )
+        )
+    return problems
+
+
 def parse_pipeline(
     data: Any, source: str | Path = "<memory>", lines: Lines | None = None
 ) -> Pipeline:
@@ -118,10 +165,16 @@ def parse_pipeline(
     source = Path(source)
     if not isinstance(data, dict):
         raise ConfigError(f"{source}:1: expected a mapping with 'name' and 'steps'")
+    names = _name_problems(data, str(source), lines or {})
     try:
         model = _pipeline_model().model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, str(source), lines or {}, data)) from None
+        found = format_validation_error(exc, str(source), lines or {}, data)
+        flagged = {key for key, _ in names}
+        rest = [m for m in found if m.split(": ", 2)[1:2] and m.split(": ", 2)[1] not in flagged]
+        raise ConfigError([m for _, m in names] + rest) from None
+    if names:
+        raise ConfigError([m for _, m in names])
     return Pipeline(
         **{k: getattr(model, k) for k in PipelineHeader.model_fields},
         steps=list(model.steps),

@@ -8,6 +8,7 @@ from typing import Any
 
 from pointshape.errors import ConfigError
 from pointshape.frames import FrameGraph
+from pointshape.io.outdir import path_inside
 
 
 @dataclass
@@ -87,10 +88,16 @@ class RunContext:
         self.cloud_frames[name] = frame
 
     def output(self, filename: str) -> Path:
-        """Path of an output file in the run folder; records it in the manifest."""
+        """Path of an output file in the run folder; records it in the manifest.
+
+        Raises
+        ------
+        ConfigError
+            If ``filename`` would lie outside the run folder (absolute, ``..``, a link out).
+        """
+        path = path_inside(self.out_dir, filename)
         if filename not in self.outputs:
             self.outputs.append(filename)
-        path = self.out_dir / filename
         path.parent.mkdir(parents=True, exist_ok=True)
         return path
 
