@@ -3,7 +3,7 @@
 Each limit has a default and an environment variable that overrides it, read at the
 moment of the check (so a test, a batch worker or a shell can raise it)::
 
-    POINTSHAPE_MAX_POINTS=5000000 pointshape run pipelines/cloud_shape.yaml --input big.ply
+    POINTSHAPE_MAX_CLOUD_POINTS=20000000 pointshape run pipelines/cloud_shape.yaml --input big.ply
 
 The defaults keep one run under a few gigabytes of memory and minutes of time on a
 laptop; see docs/hardening.md for what each costs. A limit of ``0`` turns it off.
@@ -33,7 +33,10 @@ LIMITS: dict[str, Limit] = {
     lim.name: lim
     for lim in (
         Limit("image_pixels", 25_000_000, "POINTSHAPE_MAX_IMAGE_PIXELS", "pixels per image"),
-        Limit("points", 2_000_000, "POINTSHAPE_MAX_POINTS", "points (records) per input file"),
+        Limit(
+            "tracker_records", 500_000, "POINTSHAPE_MAX_TRACKER_RECORDS", "records per recording"
+        ),
+        Limit("cloud_points", 5_000_000, "POINTSHAPE_MAX_CLOUD_POINTS", "points per cloud file"),
         Limit("voxels", 50_000_000, "POINTSHAPE_MAX_VOXELS", "voxels per occupancy grid"),
         Limit("model_bytes", 64 << 20, "POINTSHAPE_MAX_MODEL_BYTES", "bytes per model array"),
     )

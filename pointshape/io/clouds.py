@@ -11,8 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from pointshape import limits
 from pointshape.cloud import to_cloud
 from pointshape.errors import DataFormatError, InputError
+from pointshape.io._native import native_output_captured
 
 READ_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".txt", ".csv", ".pts")
 WRITE_SUFFIXES = (".ply", ".pcd", ".xyz")
@@ -38,6 +40,123 @@ _PLY_SIZES = {
 }
 
 
+_PCD_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS")
+_PCD_TYPES = {"F": (4, 8), "I": (1, 2, 4, 8), "U": (1, 2, 4, 8)}
+
+
+def _pcd_int(header: dict[str, str], key: str, path: Path, low: int = 1) -> int:
+    try:
+        value = int(header[key])
+    except KeyError:
+        raise DataFormatError(f"PCD header lacks {key}", path=path) from None
+    except ValueError:
+        raise DataFormatError(
+            f"PCD header {key} is not a whole number (expected an integer >= {low})", path=path
+        ) from None
+    if value < low:
+        raise DataFormatError(f"PCD header {key} is {value}, expected >= {low}", path=path)
+    return value
+
+
+def _check_pcd_header(data: bytes, path: Path) -> tuple[int, int]:
+    """Check a PCD header against the PCD 0.7 spec and its data; return (declared, held) rows.
+
+    Open3D trusts the header: a wrong ``POINTS`` in a ``binary_compressed`` file made it
+    write past its buffer (a segfault) or scramble the columns, and bad ``SIZE`` / ``TYPE``
+    / ``COUNT`` fields gave a RuntimeError or an empty cloud. Written by hand because no
+    library validates a PCD header without reading the whole file.
+    """
+    header: dict[str, str] = {}
+    pos = 0
+    kind = None
+    while pos < len(data) and kind is None:
+        nl = data.find(b"\n", pos)
+        nl = len(data) if nl < 0 else nl
+        line = data[pos:nl].decode("ascii", "replace").strip()
+        pos = nl + 1
+        if not line or line.startswith("#"):
+            continue
+        key, _, rest = line.partition(" ")
+        if key == "DATA":
+            kind = rest.strip()
+        elif key in _PCD_KEYS:
+            header[key] = rest.strip()
+        else:
+            raise DataFormatError(
+                f"PCD header: a line before DATA starts with none of {', '.join(_PCD_KEYS)}",
+                path=path,
+            )
+    if kind is None:
+        raise DataFormatError("PCD header has no DATA line", path=path)
+    if kind not in ("ascii", "binary", "binary_compressed"):
+        raise DataFormatError(
+            f"PCD DATA {kind[:30]!r}, expected ascii, binary or binary_compressed", path=path
+        )
+    fields = header.get("FIELDS", "").split()
+    if not fields:
+        raise DataFormatError("PCD header lacks FIELDS", path=path)
+    columns = {}
+    for key in ("SIZE", "TYPE", "COUNT"):
+        tokens = header.get(key, "").split() if key != "COUNT" or "COUNT" in header else None
+        if tokens is None:
+            tokens = ["1"] * len(fields)
+        if len(tokens) != len(fields):
+            raise DataFormatError(
+                f"PCD header {key} has {len(tokens)} entries for {len(fields)} FIELDS", path=path
+            )
+        columns[key] = tokens
+    row = 0
+    for i, (size, typ, count) in enumerate(
+        zip(columns["SIZE"], columns["TYPE"], columns["COUNT"], strict=True)
+    ):
+        if typ not in _PCD_TYPES:
+            raise DataFormatError(
+                f"PCD header TYPE of field {i + 1} is not F, I or U",
+                path=path,
+            )
+        if size not in {str(s) for s in _PCD_TYPES[typ]}:
+            raise DataFormatError(
+                f"PCD header SIZE of field {i + 1} (TYPE {typ}) is not "
+                f"one of {', '.join(map(str, _PCD_TYPES[typ]))}",
+                path=path,
+            )
+        if not count.isdigit() or int(count) < 1 or int(count) > 100_000:
+            raise DataFormatError(
+                f"PCD header COUNT of field {i + 1} is not a whole number from 1 to 100000",
+                path=path,
+            )
+        row += int(size) * int(count)
+    width = _pcd_int(header, "WIDTH", path)
+    height = _pcd_int(header, "HEIGHT", path)
+    n = _pcd_int(header, "POINTS", path) if "POINTS" in header else width * height
+    if n != width * height:
+        raise DataFormatError(
+            f"PCD header POINTS {n} differs from WIDTH x HEIGHT = {width} x {height}", path=path
+        )
+    limits.check("cloud_points", n, "the PCD header", path=path)
+    body = data[pos:]
+    if kind == "ascii":
+        return n, sum(1 for ln in body.splitlines() if ln.strip())
+    if kind == "binary":
+        return n, len(body) // row
+    if len(body) < 8:
+        raise DataFormatError("PCD binary_compressed data lacks its 8-byte size header", path=path)
+    packed, unpacked = (int(v) for v in np.frombuffer(body[:8], dtype="<u4"))
+    if unpacked != n * row:
+        raise DataFormatError(
+            f"PCD binary_compressed: the uncompressed size is {unpacked} bytes, the header "
+            f"declares {n} points x {row} bytes = {n * row}",
+            path=path,
+        )
+    if packed == 0 or packed > len(body) - 8:
+        raise DataFormatError(
+            f"PCD binary_compressed: the compressed size is {packed} bytes, the file holds "
+            f"{len(body) - 8} (truncated or corrupt)",
+            path=path,
+        )
+    return n, n
+
+
 def _check_complete(path: Path) -> None:
     """Raise if a PLY or PCD file holds fewer points than its header declares.
 
@@ -47,35 +166,7 @@ def _check_complete(path: Path) -> None:
     data = path.read_bytes()
     suffix = path.suffix.lower()
     if suffix == ".pcd":
-        end = data.find(b"\nDATA ")
-        if end < 0:
-            return  # no header: Open3D's own error (no points) follows
-        stop = data.find(b"\n", end + 1)
-        stop = len(data) if stop < 0 else stop + 1
-        header = dict(
-            ln.split(None, 1)
-            for ln in data[:stop].decode("ascii", "replace").splitlines()
-            if ln.strip() and not ln.startswith("#") and len(ln.split(None, 1)) == 2
-        )
-        try:
-            n = int(header["POINTS"])
-            sizes = [
-                int(a) * int(b)
-                for a, b in zip(
-                    header["SIZE"].split(),
-                    header.get("COUNT", "").split() or ["1"] * len(header["SIZE"].split()),
-                    strict=True,
-                )
-            ]
-        except (KeyError, ValueError):
-            return
-        kind, body = header["DATA"].strip(), data[stop:]
-        if kind == "ascii":
-            have = sum(1 for ln in body.splitlines() if ln.strip())
-        elif kind == "binary":
-            have = len(body) // max(sum(sizes), 1)
-        else:
-            return  # binary_compressed carries its own sizes
+        n, have = _check_pcd_header(data, path)
     elif suffix == ".ply":
         end = data.find(b"end_header")
         if not data.startswith(b"ply") or end < 0:
@@ -95,6 +186,7 @@ def _check_complete(path: Path) -> None:
         if not elements or elements[0][0] != "vertex":
             return
         n, body = elements[0][1], data[stop:]
+        limits.check("cloud_points", n, "the PLY header", path=path)
         if fmt == "ascii":
             have = sum(1 for ln in body.splitlines() if ln.strip())
             n = sum(e[1] for e in elements)
@@ -114,7 +206,8 @@ def _read_open3d(path: Path):
     import open3d as o3d
 
     _check_complete(path)
-    pcd = o3d.t.io.read_point_cloud(str(path))
+    with native_output_captured():  # Open3D's coloured warnings: our one error says it
+        pcd = o3d.t.io.read_point_cloud(str(path))
     if "positions" not in pcd.point or pcd.point.positions.shape[0] == 0:
         raise DataFormatError("no points could be read (empty or not a point cloud)", path=path)
     pts = pcd.point.positions.numpy().astype(np.float64)
@@ -148,6 +241,7 @@ def _looks_like_tracker_recording(fields: list[list[str]]) -> bool:
 
 def _read_text(path: Path):
     text = path.read_text(encoding="utf-8", errors="replace")
+    limits.check("cloud_points", text.count("\n"), "the point file", path=path)
     delim = "," if path.suffix == ".csv" else None
     rows = []
     seen_first = False
@@ -171,10 +265,12 @@ def _read_text(path: Path):
             values = [float(f) for f in fields[:3]]
         except ValueError:
             raise DataFormatError(
-                f"expected three numbers x y z, got {s[:60]!r}", path=path, line=lineno
+                "expected three numbers x y z in the first columns", path=path, line=lineno
             ) from None
         if not all(np.isfinite(values)):
-            raise DataFormatError(f"non-finite coordinate in {s[:60]!r}", path=path, line=lineno)
+            raise DataFormatError(
+                "non-finite coordinate (expected finite numbers x y z)", path=path, line=lineno
+            )
         rows.append(values)
     if not rows:
         raise DataFormatError("no points found", path=path)

@@ -21,7 +21,9 @@ from typing import Literal
 
 import numpy as np
 
+from pointshape import limits
 from pointshape.errors import DataFormatError, InputError
+from pointshape.io._native import native_output_captured
 from pointshape.io.outdir import atomic_write_bytes
 
 ImageMode = Literal["color", "gray", "unchanged"]
@@ -45,6 +47,31 @@ def _read_bytes(path: Path, what: str) -> bytes:
         raise DataFormatError(f"expected an {what} file, got a folder", path=path) from None
     except OSError as exc:
         raise DataFormatError(f"cannot read {what} ({exc.strerror or exc})", path=path) from None
+
+
+def image_size(data: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` from an image file's header without decoding it, or None if unknown.
+
+    Pillow reads only the header (lazily) for every format OpenCV decodes here.
+    """
+    import io
+
+    from PIL import Image, UnidentifiedImageError
+
+    Image.MAX_IMAGE_PIXELS = None  # our own limit below, with our own message
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            return int(im.size[0]), int(im.size[1])
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, EOFError):
+        return None
+
+
+def check_image_size(data: bytes, path: Path) -> None:
+    """Refuse an image with more pixels than the ``image_pixels`` limit, before decoding it."""
+    size = image_size(data)
+    if size is not None:
+        w, h = size
+        limits.check("image_pixels", w * h, f"the image ({w} x {h})", path=path)
 
 
 def read_image(path: str | Path, mode: ImageMode = "color") -> np.ndarray:
@@ -79,11 +106,15 @@ def read_image(path: str | Path, mode: ImageMode = "color") -> np.ndarray:
     data = _read_bytes(path, "image")
     if not data:
         raise DataFormatError("image file is empty (0 bytes)", path=path)
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags[mode])
+    check_image_size(data, path)
+    with native_output_captured() as chatter:  # libpng prints "libpng error: ..." itself
+        image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags[mode])
     if image is None or image.size == 0:
+        reason = next((ln for ln in chatter if "error" in ln.lower()), "")
         raise DataFormatError(
-            f"cannot decode as an image ({len(data)} bytes); expected one of "
-            f"{', '.join(IMAGE_SUFFIXES)}",
+            f"cannot decode as an image ({len(data)} bytes"
+            + (f"; {reason[:120]}" if reason else "")
+            + f"); expected one of {', '.join(IMAGE_SUFFIXES)}",
             path=path,
         )
     return image

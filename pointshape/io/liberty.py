@@ -598,7 +598,7 @@ def _parse_slow(
             m = _STATION_RE.match(tokens[0])
             if m is None:
                 problem = (
-                    f"first field {tokens[0]!r} is not a station number (expected 1-3 "
+                    "the first field is not a station number (expected 1-3 "
                     "digits, optionally followed by one flag letter, e.g. 1, 01, 1A)"
                 )
             elif len(tokens) - 1 != k:
@@ -612,7 +612,7 @@ def _parse_slow(
                         row[j] = float(tok)
                     except ValueError:
                         problem = (
-                            f"field {j + 2} ({layout.names[j]}) {tok!r} is not a number "
+                            f"field {j + 2} ({layout.names[j]}) is not a number "
                             "(expected a decimal number)"
                         )
                         break

@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from pointshape import limits
 from pointshape.errors import ConfigError, DataFormatError
 from pointshape.io.liberty import _layout, read_liberty_ascii, read_liberty_binary
 from pointshape.io.recording import TrackerRecording
@@ -219,6 +220,16 @@ def read_tracker(
         units = device.units
     if stations is None and device is not None:
         stations = device.stations
+    if fmt != "liberty-binary" and path.is_file():  # refuse before parsing millions of lines
+        with open(path, "rb") as fh:
+            n_lines = sum(chunk.count(b"\n") for chunk in iter(lambda: fh.read(1 << 20), b""))
+        limits.check("tracker_records", n_lines, "the recording", path=path)
+    rec = _read_format(path, fmt, units, device, output_list, stations, on_error, sample_rate_hz)
+    limits.check("tracker_records", len(rec), "the recording", path=path)
+    return rec
+
+
+def _read_format(path, fmt, units, device, output_list, stations, on_error, sample_rate_hz):
     if fmt == "csv":
         return read_tracker_csv(path, units, stations=stations, on_error=on_error)
     if output_list is None:

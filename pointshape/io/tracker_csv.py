@@ -227,7 +227,7 @@ def _parse_slow(
                 try:
                     row[i] = float(tok)
                 except ValueError:
-                    problem = f"column {used[i]!r} {tok.strip()!r} is not a number"
+                    problem = f"column {used[i]!r} is not a number (expected a decimal number)"
                     break
         if problem is not None:
             if on_error == "raise":

@@ -456,68 +456,108 @@ class ShapeClassifier:
         if not path.is_file():
             raise DataFormatError("classifier model not found", path=path)
         try:
-            z = np.load(path, allow_pickle=False)
-            if not isinstance(z, np.lib.npyio.NpzFile):
-                raise ValueError("a single .npy array, not an .npz archive")
-            with z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            # empty, truncated or corrupt archives raise EOFError / BadZipFile / zlib.error
+            zf = zipfile.ZipFile(path)
+        except (OSError, zipfile.BadZipFile, ValueError) as exc:
             raise DataFormatError(f"not a classifier .npz file ({exc})", path=path) from None
-        try:
-            if int(data["format"]) != MODEL_FORMAT:
+        with zf:
+            data = _NpzReader(zf, path)
+            try:
+                clf = cls._from_arrays(data, path)
+            except KeyError as exc:
                 raise DataFormatError(
-                    f"model format {int(data['format'])}, expected {MODEL_FORMAT}", path=path
-                )
-            proto = json.loads(str(data["protocol"]))
-            if not isinstance(proto, dict) or not all(
-                isinstance(v, list) and len(v) == 2 for v in proto.values()
-            ):
-                raise DataFormatError(f"malformed protocol {proto!r}", path=path)
-            clf = cls(
-                str(data["features"]),
-                bins=int(data["bins"]),
-                bin_spacing=str(data["bin_spacing"]),
-                smoothing=float(data["smoothing"]),
-                alpha=float(data["alpha"]),
-                n_shapes=int(data["n_shapes"]),
-                protocol=proto,
-                random_state=int(data["random_state"]),
+                    f"classifier model lacks key {exc.args[0]!r}", path=path
+                ) from None
+            except (InputError, TypeError, ValueError) as exc:
+                if isinstance(exc, DataFormatError):
+                    raise
+                raise DataFormatError(f"malformed classifier model: {exc}", path=path) from None
+        return clf
+
+    @classmethod
+    def _from_arrays(cls, data: _NpzReader, path: Path) -> ShapeClassifier:
+        if int(data["format"]) != MODEL_FORMAT:
+            raise DataFormatError(
+                f"model format {int(data['format'])}, expected {MODEL_FORMAT}", path=path
             )
-            clf._check_params()
-            if tuple(str(c) for c in data["classes"]) != SHAPE_CLASSES:
-                raise DataFormatError(
-                    f"classes {data['classes'].tolist()}, expected {list(SHAPE_CLASSES)}", path=path
-                )
-            n_blocks = int(data["n_blocks"])
-            clf.blocks_ = tuple(
-                tuple(int(i) for i in data[f"block{b}_features"]) for b in range(n_blocks)
+        proto = json.loads(str(data["protocol"]))
+        if not isinstance(proto, dict) or not all(
+            isinstance(v, list) and len(v) == 2 for v in proto.values()
+        ):
+            raise DataFormatError(f"malformed protocol {proto!r}", path=path)
+        clf = cls(
+            str(data["features"]),
+            bins=int(data["bins"]),
+            bin_spacing=str(data["bin_spacing"]),
+            smoothing=float(data["smoothing"]),
+            alpha=float(data["alpha"]),
+            n_shapes=int(data["n_shapes"]),
+            protocol=proto,
+            random_state=int(data["random_state"]),
+        )
+        clf._check_params()
+        if tuple(str(c) for c in data["classes"]) != SHAPE_CLASSES:
+            raise DataFormatError(
+                f"classes {data['classes'].tolist()}, expected {list(SHAPE_CLASSES)}", path=path
             )
-            if clf.blocks_ != BLOCKS[clf.features]:
-                raise DataFormatError(
-                    f"histogram blocks {clf.blocks_} do not match features {clf.features!r}",
-                    path=path,
-                )
-            clf.edges_ = [
-                [data[f"block{b}_edges{a}"] for a in range(len(blk))]
-                for b, blk in enumerate(clf.blocks_)
-            ]
-            clf.counts_ = [data[f"block{b}_counts"] for b in range(n_blocks)]
-            clf.likelihoods_ = [data[f"block{b}_likelihood"] for b in range(n_blocks)]
-            for b, edges in enumerate(clf.edges_):
-                want = (3, *(len(e) - 1 for e in edges))
-                if clf.likelihoods_[b].shape != want or clf.counts_[b].shape != want:
+        n_blocks = int(data["n_blocks"])
+        if n_blocks != len(BLOCKS[clf.features]):
+            raise DataFormatError(
+                f"{n_blocks} histogram blocks, expected {len(BLOCKS[clf.features])} for "
+                f"features {clf.features!r}",
+                path=path,
+            )
+        clf.blocks_ = tuple(
+            tuple(int(i) for i in data[f"block{b}_features"]) for b in range(n_blocks)
+        )
+        if clf.blocks_ != BLOCKS[clf.features]:
+            raise DataFormatError(
+                f"histogram blocks {clf.blocks_} do not match features {clf.features!r}",
+                path=path,
+            )
+        clf.edges_ = [
+            [data[f"block{b}_edges{a}"] for a in range(len(blk))]
+            for b, blk in enumerate(clf.blocks_)
+        ]
+        for b, edges in enumerate(clf.edges_):
+            for a, e in enumerate(edges):
+                if e.ndim != 1 or e.size < 2 or not np.isfinite(e).all():
                     raise DataFormatError(
-                        f"histogram {b} has shape {clf.likelihoods_[b].shape}, expected {want}",
+                        f"block{b}_edges{a}: expected at least 2 finite bin edges, got shape "
+                        f"{e.shape}" + ("" if np.isfinite(e).all() else " with NaN or inf"),
                         path=path,
                     )
-            clf.n_shapes_ = int(data["n_shapes"])
-        except KeyError as exc:
-            raise DataFormatError(
-                f"classifier model lacks key {exc.args[0]!r}", path=path
-            ) from None
-        except (InputError, TypeError, ValueError) as exc:
-            raise DataFormatError(f"malformed classifier model: {exc}", path=path) from None
+                if not (np.diff(e) > 0).all():
+                    raise DataFormatError(
+                        f"block{b}_edges{a}: bin edges are not strictly increasing", path=path
+                    )
+        want = [(3, *(len(e) - 1 for e in edges)) for edges in clf.edges_]
+        clf.counts_ = [data.get(f"block{b}_counts", want[b]) for b in range(n_blocks)]
+        clf.likelihoods_ = [data.get(f"block{b}_likelihood", want[b]) for b in range(n_blocks)]
+        for b in range(n_blocks):
+            if clf.likelihoods_[b].shape != want[b] or clf.counts_[b].shape != want[b]:
+                raise DataFormatError(
+                    f"histogram {b} has shape {clf.likelihoods_[b].shape}, expected {want[b]}",
+                    path=path,
+                )
+            for key, arr in (("counts", clf.counts_[b]), ("likelihood", clf.likelihoods_[b])):
+                if not np.issubdtype(arr.dtype, np.number) or not np.isfinite(arr).all():
+                    raise DataFormatError(
+                        f"block{b}_{key}: expected finite numbers (found NaN, inf or no number)",
+                        path=path,
+                    )
+                if (arr < 0).any():
+                    raise DataFormatError(
+                        f"block{b}_{key}: expected non-negative values, found negative ones",
+                        path=path,
+                    )
+            sums = clf.likelihoods_[b].reshape(3, -1).sum(axis=1)
+            if not np.allclose(sums, 1.0, rtol=0, atol=1e-6):
+                raise DataFormatError(
+                    f"block{b}_likelihood: each class's histogram must be normalised (sum 1), "
+                    f"sums are {np.round(sums, 6).tolist()}",
+                    path=path,
+                )
+        clf.n_shapes_ = int(data["n_shapes"])
         return clf
 
     @classmethod
@@ -528,6 +568,59 @@ class ShapeClassifier:
     def __repr__(self) -> str:
         fitted = f", n_shapes_={self.n_shapes_}" if hasattr(self, "n_shapes_") else ""
         return f"ShapeClassifier(features={self.features!r}{fitted})"
+
+
+class _NpzReader:
+    """Read single arrays of an ``.npz`` on demand, refusing oversized ones from their header.
+
+    ``np.load`` on an ``.npz`` reads whichever member is indexed, whatever size its header
+    declares; here each needed member's header is read first and an array past the
+    ``model_bytes`` limit (or with an unexpected shape) is refused before its data is read.
+    Members the model does not need are never read.
+    """
+
+    def __init__(self, zf: zipfile.ZipFile, path: Path) -> None:
+        self._zf = zf
+        self._path = path
+        self._names = set(zf.namelist())
+
+    def _member(self, key: str) -> str:
+        name = f"{key}.npy"
+        if name not in self._names:
+            raise KeyError(key)
+        return name
+
+    def get(self, key: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+        from pointshape import limits
+
+        name = self._member(key)
+        try:
+            with self._zf.open(name) as fh:
+                version = np.lib.format.read_magic(fh)
+                read_header = (
+                    np.lib.format.read_array_header_1_0
+                    if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0
+                )
+                got, _, dtype = read_header(fh)
+            if shape is not None and tuple(got) != shape:
+                raise DataFormatError(
+                    f"{key}: array of shape {tuple(got)}, expected {shape}", path=self._path
+                )
+            nbytes = int(np.prod(got, dtype=np.float64)) * dtype.itemsize
+            limits.check("model_bytes", nbytes, f"the array {key} {tuple(got)}", path=self._path)
+            with self._zf.open(name) as fh:
+                return np.lib.format.read_array(fh, allow_pickle=False)
+        except DataFormatError:
+            raise
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            # empty, truncated or corrupt members raise EOFError / BadZipFile / zlib.error
+            raise DataFormatError(
+                f"not a classifier .npz file ({key}: {exc})", path=self._path
+            ) from None
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.get(key)
 
 
 @lru_cache(maxsize=4)

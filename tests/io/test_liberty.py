@@ -295,11 +295,11 @@ def test_real_fastrak_poses_round_trip(tmp_path):
 @pytest.mark.parametrize(
     ("data", "line", "match"),
     [
-        (GOOD + b"hello world\r\n", 3, "first field 'hello' is not a station number"),
+        (GOOD + b"hello world\r\n", 3, "first field is not a station number"),
         (GOOD + b"03 1 2 3 4 5 6\r\n", 3, r"unknown station 3: .*1 \(thumb\), 2 \(index\)"),
         (b"01 1 2 3 4 5\r\n" + GOOD, 1, "expected 6 numbers after the station .* got 5"),
         (GOOD + b"02 1 2 3 4 5 6 7\r\n", 3, "expected 6 numbers .* got 7"),
-        (GOOD + b"01 1 2 abc 4 5 6\r\n", 3, r"field 4 \(z\) 'abc' is not a number"),
+        (GOOD + b"01 1 2 abc 4 5 6\r\n", 3, r"field 4 \(z\) is not a number"),
         (GOOD + b"01 1 2 3 nan 5 6\r\n", 3, r"field 5 \(azimuth\) is nan \(expected a finite"),
         (GOOD + b"01 1 2 3 4 5 inf\r\n", 3, r"field 7 \(roll\) is inf"),
         (GOOD + b"01 1 2 3 4 5 1e999\r\n", 3, r"roll\) is inf"),

@@ -75,7 +75,7 @@ def test_duplicate_column(tmp_path):
     ("row", "match"),
     [
         ("0,1,1,2,3,4,5\n", r"expected 8 fields \(as the header: time, station, .*got 7"),
-        ("0,1,1,2,abc,4,5,6\n", r"column 'z' 'abc' is not a number"),
+        ("0,1,1,2,abc,4,5,6\n", r"column 'z' is not a number"),
         ("0,1,1,2,3,nan,5,6\n", r"column 'azimuth' is nan \(expected a finite number\)"),
         ("0,1.5,1,2,3,4,5,6\n", r"column 'station' is 1.5 \(expected a station number"),
         ("0,3,1,2,3,4,5,6\n", r"unknown station 3: the device config has stations 1 \(thumb\)"),
