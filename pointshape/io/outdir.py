@@ -1,17 +1,29 @@
 """Atomic outputs: single files via temporary file + rename, run folders via a staging folder.
 
-A run folder is written as ``.NAME.partial-PID`` beside its final place and renamed
+A run folder is written as ``.NAME.partial-PID-XXXX`` beside its final place and renamed
 into place only when complete, so an interrupted run never leaves a folder that
 looks finished. An existing folder is replaced only if pointshape made it (it
 holds the marker file); anything else is refused, so nothing a user made is lost.
+
+While a run writes ``NAME`` it holds a lock (``.NAME.lock``, ``flock``): a second run
+into the same folder is refused at once with a message naming the first one's pid;
+the kernel drops the lock when a process dies, even by SIGKILL. The staging folder
+records its process id, so a later run into the same parent folder removes the
+staging folders of runs that died (SIGKILL, power loss). SIGTERM is handled like
+SIGINT: the staging folder is removed and the run stops (see :class:`Interrupted`).
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import os
+import re
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,6 +32,50 @@ from typing import Any
 from pointshape.errors import ConfigError
 
 MARKER = ".pointshape-output"
+#: File in a staging folder holding the process id of the run that writes it.
+PID_FILE = ".pointshape-pid"
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived: a run stops, its staging folder is removed.
+
+    A ``BaseException`` (like ``KeyboardInterrupt``) so that no ``except Exception``
+    swallows it, but not a ``KeyboardInterrupt``: click turns those into its own exit
+    before the CLI can print its one line.
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+def _raise_interrupted(signum: int, frame) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def interrupts_raise(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+    """While the block runs, SIGINT and SIGTERM raise :class:`Interrupted` (main thread only).
+
+    A signal whose handler someone else set (not the default, nor the CLI's early one)
+    is left alone; the old handlers come back after the block.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {}
+    for sig in signals:
+        old = signal.getsignal(sig)
+        if old in (signal.SIG_DFL, signal.default_int_handler) or getattr(
+            old, "pointshape_early", False
+        ):
+            saved[sig] = old
+            signal.signal(sig, _raise_interrupted)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
 
 
 def _umask() -> int:
@@ -107,23 +163,129 @@ def check_output_dir(final: str | Path, inputs: Sequence[str | Path] = ()) -> Pa
     return final
 
 
+_PID_IN_NAME = re.compile(r"\.(?:partial|old)-(\d+)(?:-|$)")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+def clean_stale_staging(parent: str | Path) -> list[Path]:
+    """Remove the staging (and half-replaced old) folders of dead runs in ``parent``.
+
+    Only folders pointshape made (they hold :data:`MARKER`) whose recorded process is
+    no longer alive are removed. Returns the folders removed.
+    """
+    removed = []
+    parent = Path(parent)
+    try:
+        candidates = [p for p in parent.iterdir() if p.name.startswith(".") and p.is_dir()]
+    except OSError:
+        return removed
+    for folder in candidates:
+        if ".partial-" not in folder.name and ".old-" not in folder.name:
+            continue
+        if not (folder / MARKER).exists():
+            continue
+        try:
+            pid = int((folder / PID_FILE).read_text().split()[0])
+        except (OSError, ValueError, IndexError):
+            # no pid file: the pid in the name (.NAME.partial-PID-XXXX, .NAME.old-PID)
+            m = _PID_IN_NAME.search(folder.name)
+            pid = int(m.group(1)) if m else -1
+        if pid == os.getpid() or (pid > 0 and _pid_alive(pid)):
+            continue
+        shutil.rmtree(folder, ignore_errors=True)
+        removed.append(folder)
+    return removed
+
+
+@contextmanager
+def run_folder_lock(final: str | Path) -> Iterator[Path]:
+    """Hold the lock of run folder ``final`` (``.NAME.lock`` beside it) for the block.
+
+    Raises
+    ------
+    ConfigError
+        If another process holds it: two runs never write one folder at once.
+    """
+    final = Path(final)
+    lock_path = final.parent / f".{final.name}.lock"
+    while True:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            holder = ""
+            try:
+                holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+            except OSError:
+                pass
+            os.close(fd)
+            if exc.errno not in (errno.EAGAIN, errno.EACCES):
+                raise
+            raise ConfigError(
+                f"output folder {final} is being written by another pointshape run"
+                + (f" (process {holder})" if holder.isdigit() else "")
+                + "; wait for it to finish or choose another folder with --out"
+            ) from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock_path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # the holder removed the file between our open and lock: again
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield lock_path
+    finally:
+        try:
+            lock_path.unlink()  # while still locked: a waiter re-checks the inode
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+
+
 @contextmanager
 def staged_output_dir(final: str | Path, inputs: Sequence[str | Path] = ()) -> Iterator[Path]:
-    """Yield a staging folder that becomes ``final`` only if the block succeeds."""
+    """Yield a staging folder that becomes ``final`` only if the block succeeds.
+
+    The run folder is locked for the block (a second run into it is refused), stale
+    staging folders of dead runs beside it are removed first, and SIGTERM (like SIGINT)
+    removes the staging folder and stops the run.
+    """
     final = check_output_dir(final, inputs)
     final.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=final.parent))
-    os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes 0700
-    (staging / MARKER).write_text("made by pointshape; this folder is replaced by the next run\n")
-    try:
-        yield staging
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    old = None
-    if final.exists():
+    # SIGTERM (kill, timeout, a batch scheduler) cleans up like Ctrl-C's KeyboardInterrupt
+    with interrupts_raise((signal.SIGTERM,)), run_folder_lock(final):
+        clean_stale_staging(final.parent)
+        check_output_dir(final, inputs)  # again, now that no one else writes it
+        staging = Path(
+            tempfile.mkdtemp(prefix=f".{final.name}.partial-{os.getpid()}-", dir=final.parent)
+        )
         old = final.parent / f".{final.name}.old-{os.getpid()}"
-        os.replace(final, old)
-    os.replace(staging, final)
-    if old is not None:
+        try:
+            os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes 0700
+            (staging / PID_FILE).write_text(f"{os.getpid()}\n")
+            (staging / MARKER).write_text(
+                "made by pointshape; this folder is replaced by the next run\n"
+            )
+            yield staging
+            if final.exists():
+                os.replace(final, old)
+            os.replace(staging, final)
+        except BaseException:
+            if old.exists() and not final.exists():
+                os.replace(old, final)  # interrupted between the two renames: keep the old run
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        (final / PID_FILE).unlink(missing_ok=True)
         shutil.rmtree(old, ignore_errors=True)

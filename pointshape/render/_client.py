@@ -107,6 +107,9 @@ class RenderWorker:
         except RenderError:
             self.close()
             raise
+        except BaseException:  # interrupted while the child starts
+            self.kill()
+            raise
         if kind != "ready":
             tail = _stderr_tail(self._stderr)
             self.close()
@@ -114,8 +117,11 @@ class RenderWorker:
         self.info_ = dict(payload)
         return self
 
+    #: Seconds :meth:`close` waits for an idle child to exit before it kills it.
+    close_timeout = 2.0
+
     def close(self) -> None:
-        """Ask the child to exit (and make sure it does)."""
+        """Ask the child to exit (and make sure it does, within :attr:`close_timeout`)."""
         proc = self._proc
         if proc is not None and proc.poll() is None:
             try:
@@ -124,10 +130,20 @@ class RenderWorker:
             except (OSError, ValueError):
                 pass
             try:
-                proc.wait(timeout=10)
+                proc.wait(timeout=self.close_timeout)
             except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+                self.kill()
+        self._cleanup()
+
+    def kill(self) -> None:
+        """Kill the child at once (an interrupted render: its state is unknown)."""
+        proc = self._proc
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # pragma: no cover - a zombie the kernel holds
+                pass
         self._cleanup()
 
     def _cleanup(self) -> None:
@@ -213,7 +229,13 @@ class RenderWorker:
             _protocol.send(self._proc.stdin, ("render", job))
         except (BrokenPipeError, OSError, ValueError):
             raise self._died(starting=False) from None
-        kind, payload = self._reply(self.render_timeout)
+        try:
+            kind, payload = self._reply(self.render_timeout)
+        except RenderError:
+            raise
+        except BaseException:  # Ctrl-C, SIGTERM: do not wait for a render nobody will read
+            self.kill()
+            raise
         if kind != "ok":
             raise RenderError(f"offscreen rendering failed: {payload}")
         return payload
