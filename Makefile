@@ -7,13 +7,21 @@ DEBS   := libusb-1.0-0 libvulkan1 mesa-vulkan-drivers libegl1 libgl1 libgomp1
 OPEN3D_EXTRA ?= cpu
 STAMP  := $(VENV)/.installed-$(OPEN3D_EXTRA)
 
-.PHONY: run test bench lint system-deps setup clean
+.PHONY: run test bench fuzz lint system-deps setup clean
 
 run: setup
 	$(VENV)/bin/pointshape run pipelines/wine_bottle.yaml --out outputs/wine_bottle
 
 test: setup
 	$(PY) -m pytest -q
+
+# Mutated inputs of every kind and random kills, with a larger budget than `make test`
+# (FUZZ_EXAMPLES per fuzz test, KILL_ROUNDS rounds of SIGINT/SIGTERM/SIGKILL); docs/hardening.md.
+FUZZ_EXAMPLES ?= 200
+KILL_ROUNDS   ?= 5
+fuzz: setup
+	POINTSHAPE_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) POINTSHAPE_KILL_ROUNDS=$(KILL_ROUNDS) \
+	  $(PY) -m pytest -q tests/fuzz tests/hardening
 
 bench: setup
 	$(PY) -m pytest tests/benchmarks --benchmark-enable --benchmark-only -q -s

@@ -8,6 +8,8 @@ the native call in :func:`native_output_captured` so that only that one line is 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import sys
@@ -17,12 +19,12 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
-_lock = threading.Lock()
+_lock = threading.RLock()  # reentrant: a captured reader may call another
 
 
 @contextmanager
 def native_output_captured() -> Iterator[list[str]]:
-    """Redirect descriptors 1 and 2 to a temporary file for the block.
+    """Redirect descriptors 1 and 2 (and ``sys.stdout``/``sys.stderr``) for the block.
 
     Yields a list that holds, after the block, the captured lines (colour codes removed),
     for a caller that wants to put the library's reason into its own message.
@@ -35,15 +37,17 @@ def native_output_captured() -> Iterator[list[str]]:
             except (OSError, ValueError):
                 pass
         saved = [os.dup(1), os.dup(2)]
+        py_sink = io.StringIO()  # Open3D's Python bindings log through sys.stdout
         try:
             os.dup2(sink.fileno(), 1)
             os.dup2(sink.fileno(), 2)
-            yield lines
+            with contextlib.redirect_stdout(py_sink), contextlib.redirect_stderr(py_sink):
+                yield lines
         finally:
             os.dup2(saved[0], 1)
             os.dup2(saved[1], 2)
             for fd in saved:
                 os.close(fd)
             sink.seek(0)
-            text = sink.read().decode("utf-8", "replace")
+            text = sink.read().decode("utf-8", "replace") + py_sink.getvalue()
             lines.extend(s for s in (_ANSI.sub("", ln).strip() for ln in text.splitlines()) if s)
