@@ -43,7 +43,9 @@ def _run(tmp_path, replace: dict[str, bytes], rig: str = "rig.json", rectify: bo
     for name, data in replace.items():
         (inp / name).write_bytes(data)
     pipe = pipeline(work, "st", _steps(rig, rectify), inp)
-    r = run_cli(["run", str(pipe), "--out", str(out)], work, out)
+    # a YAML rig config reports every problem, one line each; the other files one line
+    one_line = rig != "rig.yaml"
+    r = run_cli(["run", str(pipe), "--out", str(out)], work, out, one_line=one_line)
     result = check_run_folder(r)
     if result is not None:
         assert (out / "left.png").stat().st_size > 0 or any(out.glob("*.png"))

@@ -132,14 +132,23 @@ def test_corrupt_png_gives_one_line_without_libpng_chatter(tmp_path):
     assert "stereo_left.png" in lines[0] and not proc.stdout.strip()
 
 
-def test_bad_pcd_gives_one_line_without_open3d_colour_codes(tmp_path):
-    src = ROOT / "datasets/pcl/noisy_slice_displaced.pcd"
-    bad = tmp_path / "bad.pcd"
-    bad.write_bytes(src.read_bytes().replace(b"TYPE F F F", b"TYPE F F I"))
-    proc = _cli("run", ROOT / "pipelines/cloud_shape.yaml", "--input", bad, "--out", tmp_path / "o")
-    assert proc.returncode == 2, proc.stderr
-    assert "\x1b[" not in proc.stdout + proc.stderr and "Open3D" not in proc.stdout
-    assert len(proc.stderr.strip().splitlines()) == 1
+def test_bad_ply_gives_one_line_without_open3d_colour_codes(tmp_path, capsys):
+    """Open3D's bindings print coloured warnings through sys.stdout beside our error."""
+    from pointshape.cli import main
+    from pointshape.cloud import to_cloud
+    from pointshape.io.clouds import write_cloud
+
+    (tmp_path / "in").mkdir()
+    bad = write_cloud(
+        tmp_path / "in" / "bad.ply", to_cloud(np.zeros((20, 3)) + np.arange(20)[:, None])
+    )
+    bad.write_bytes(b"qly" + bad.read_bytes()[3:])  # the magic broken: Open3D warns and reads 0
+    code = main(["run", str(ROOT / "pipelines/cloud_shape.yaml"), "--input", str(bad)]
+                + ["--out", str(tmp_path / "o")])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert code == 2, err
+    assert "\x1b[" not in out + err and "Open3D" not in out + err, out
+    assert len(err.strip().splitlines()) == 1 and not out.strip()
 
 
 @pytest.mark.parametrize(

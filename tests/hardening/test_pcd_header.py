@@ -25,7 +25,8 @@ def _edit(src, dst, old: bytes, new: bytes):
 
 def test_wrong_points_in_binary_compressed_segfaulted(tmp_path):
     """POINTS 99999999 in a binary_compressed file: exit 139 and a staging folder left."""
-    bad = _edit(COMPRESSED, tmp_path / "bad.pcd", b"POINTS 3782\n", b"POINTS 99999999\n")
+    (tmp_path / "in").mkdir()
+    bad = _edit(COMPRESSED, tmp_path / "in" / "bad.pcd", b"POINTS 3782\n", b"POINTS 99999999\n")
     out = tmp_path / "work" / "run"
     proc = subprocess.run(
         [PY, "-m", "pointshape", "run", str(ROOT / "pipelines/cloud_shape.yaml")]
@@ -36,7 +37,8 @@ def test_wrong_points_in_binary_compressed_segfaulted(tmp_path):
         timeout=120,
     )
     assert proc.returncode == 2, proc.stderr
-    assert "bad.pcd" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "bad.pcd" in proc.stderr and "POINTS 99999999" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "work").exists() or not any((tmp_path / "work").iterdir())
 
 
