@@ -206,8 +206,12 @@ def _read_open3d(path: Path):
     import open3d as o3d
 
     _check_complete(path)
-    with native_output_captured():  # Open3D's coloured warnings: our one error says it
-        pcd = o3d.t.io.read_point_cloud(str(path))
+    try:
+        with native_output_captured():  # Open3D's coloured warnings: our one error says it
+            pcd = o3d.t.io.read_point_cloud(str(path))
+    except RuntimeError as exc:  # Open3D raises on some malformed headers the checks let by
+        reason = str(exc).splitlines()[0][:120] if str(exc) else "no reason given"
+        raise DataFormatError(f"Open3D cannot read the file ({reason})", path=path) from None
     if "positions" not in pcd.point or pcd.point.positions.shape[0] == 0:
         raise DataFormatError("no points could be read (empty or not a point cloud)", path=path)
     pts = pcd.point.positions.numpy().astype(np.float64)

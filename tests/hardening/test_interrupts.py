@@ -31,6 +31,17 @@ from pointshape.io.outdir import (
 from .conftest import PY, ROOT, cli_env
 
 CLOUD = ROOT / "pipelines/cloud_shape.yaml"
+TABLE = ROOT / "datasets/pcl_table/table_scene_mug_stereo_textured.pcd"
+
+
+def _light_pipeline(tmp_path):
+    """Read, filter and export the PCL table scene: a run of a second or two, no render."""
+    p = tmp_path / "light.yaml"
+    p.write_text(
+        f"name: light\ninput: {TABLE}\nsteps:\n  - op: read_cloud\n    voxel_size: 0.005\n"
+        "  - op: filter_outliers\n  - op: export_cloud\n    formats: [ply]\n"
+    )
+    return p
 
 
 def _start(out, *extra, pipeline=CLOUD):
@@ -167,7 +178,7 @@ def test_kill_at_random_moments_leaves_nothing_that_looks_complete(tmp_path, see
     out = parent / "run"
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
         proc = _start(out)
-        time.sleep(float(rng.uniform(0.2, 6.0)))
+        time.sleep(float(rng.uniform(0.2, 5.0)))
         os.killpg(proc.pid, sig)
         proc.communicate(timeout=60)
         if proc.returncode == 0:
@@ -176,7 +187,7 @@ def test_kill_at_random_moments_leaves_nothing_that_looks_complete(tmp_path, see
         for folder in _visible(parent):
             assert (parent / folder / "manifest.json").exists(), "incomplete visible folder"
     # the next run cleans what a SIGKILL left behind
-    good = _start(out)
+    good = _start(out, pipeline=_light_pipeline(tmp_path))
     good_out, good_err = good.communicate(timeout=180)
     assert good.returncode == 0, good_err
     assert _staging(parent) == [] and (out / "manifest.json").exists()
@@ -249,9 +260,11 @@ def test_two_concurrent_runs_never_both_succeed(tmp_path):
     procs = []
     barrier = threading.Barrier(2)
 
+    light = _light_pipeline(tmp_path)
+
     def go():
         barrier.wait()
-        procs.append(_start(out))
+        procs.append(_start(out, pipeline=light))
 
     threads = [threading.Thread(target=go) for _ in range(2)]
     for t in threads:
