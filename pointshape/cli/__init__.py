@@ -117,6 +117,17 @@ def _ignore_signals() -> None:
         signal.signal(sig, hard_exit)
 
 
+def _error_lines(exc: PointshapeError) -> list[str]:
+    """One line per problem: a ConfigError's problems, else the whole message on one line.
+
+    A message that embeds a multi-line value (a numpy array's repr) is folded, so that
+    each printed line is one complete ``error:``.
+    """
+    problems = getattr(exc, "problems", None) or [str(exc)]
+    lines = [" ".join(str(p).split()) for p in problems]
+    return [ln for ln in lines if ln] or [type(exc).__name__]
+
+
 def _chained_interrupt(exc: BaseException) -> int | None:
     seen = set()
     while exc is not None and id(exc) not in seen:
@@ -134,9 +145,7 @@ def _main(argv: list[str] | None) -> int:
     except Interrupted:
         raise
     except PointshapeError as exc:
-        lines = str(exc).splitlines() or [type(exc).__name__]
-        click.echo(f"error: {lines[0]}", err=True)
-        for line in lines[1:]:
+        for line in _error_lines(exc):
             click.echo(f"error: {line}", err=True)
         return 2
     except click.exceptions.Exit as exc:

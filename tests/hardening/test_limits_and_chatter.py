@@ -170,3 +170,20 @@ def test_rejected_line_content_is_not_echoed(tmp_path, name, text):
         read_cloud(p) if name.endswith(".xyz") else read_tracker(p, units="cm")
     msg = str(info.value)
     assert "SECRET" not in msg and ":2:" in msg and "expected" in msg, msg
+
+
+def test_a_message_with_a_multiline_value_is_one_error_line(tmp_path, capsys):
+    """Found by the fuzzer: a rig's T of 5 numbers printed its numpy repr over two lines."""
+    import json
+
+    from pointshape.cli import main
+
+    session = _stereo_session(tmp_path)
+    rig = json.loads((session / "rig.json").read_text())
+    rig["T"] = [0.0, 0.0, 0.0, 0.0, 5.960464477539063e-08]
+    (session / "rig.json").write_text(json.dumps(rig))
+    code = main(["run", str(STEREO), "--input", str(session), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "rig.json" in lines[0] and "T of 3" in lines[0], err
