@@ -603,6 +603,10 @@ class _NpzReader:
                     else np.lib.format.read_array_header_2_0
                 )
                 got, _, dtype = read_header(fh)
+            if dtype.kind not in "biufU":
+                raise DataFormatError(
+                    f"{key}: array of dtype {dtype}, expected numbers or text", path=self._path
+                )
             if shape is not None and tuple(got) != shape:
                 raise DataFormatError(
                     f"{key}: array of shape {tuple(got)}, expected {shape}", path=self._path

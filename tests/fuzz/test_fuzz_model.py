@@ -34,7 +34,7 @@ def _run(tmp_path, model: bytes):
     if r.code == 0:
         row = json.loads(lines[-1])
         post = list(row["posterior"].values())
-        assert all(np.isfinite(post)) and abs(sum(post) - 1) < 1e-6, row
+        assert all(np.isfinite(post)) and abs(sum(post) - 1) < 1e-5, row  # 6 decimals each
     return r
 
 

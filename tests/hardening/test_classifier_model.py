@@ -107,3 +107,11 @@ def test_protocol_and_scalars_still_checked(tmp_path):
     arrays["protocol"] = np.array(json.dumps({"size": [1]}))
     with pytest.raises(DataFormatError, match="protocol"):
         ShapeClassifier.load(_write(tmp_path / "p.npz", arrays))
+
+
+def test_complex_arrays_are_refused(tmp_path):
+    """Found by the fuzzer: complex block features were cast to int with a ComplexWarning."""
+    arrays = _arrays()
+    arrays["block0_features"] = arrays["block0_features"].astype(np.complex64)
+    with pytest.raises(DataFormatError, match="block0_features: array of dtype complex64"):
+        ShapeClassifier.load(_write(tmp_path / "c.npz", arrays))
