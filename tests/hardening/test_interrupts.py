@@ -183,6 +183,8 @@ def test_kill_at_random_moments_leaves_nothing_that_looks_complete(tmp_path, see
         proc.communicate(timeout=60)
         if proc.returncode == 0:
             continue  # finished before the signal: a complete run is fine
+        if not parent.exists():
+            continue  # killed before the run made its folder (during imports)
         assert not out.exists() or json.loads((out / "manifest.json").read_text())
         for folder in _visible(parent):
             assert (parent / folder / "manifest.json").exists(), "incomplete visible folder"
