@@ -37,7 +37,7 @@ LIMITS: dict[str, Limit] = {
             "tracker_records", 250_000, "POINTSHAPE_MAX_TRACKER_RECORDS", "records per recording"
         ),
         Limit("cloud_points", 5_000_000, "POINTSHAPE_MAX_CLOUD_POINTS", "points per cloud file"),
-        Limit("voxels", 50_000_000, "POINTSHAPE_MAX_VOXELS", "voxels per occupancy grid"),
+        Limit("voxels", 30_000_000, "POINTSHAPE_MAX_VOXELS", "voxels per occupancy grid"),
         Limit("model_bytes", 64 << 20, "POINTSHAPE_MAX_MODEL_BYTES", "bytes per model array"),
     )
 }

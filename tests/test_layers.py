@@ -26,6 +26,7 @@ ROWS: dict[str, int] = {
     "frames": 0,
     "cloud": 0,
     "rig": 0,
+    "limits": 0,
     "io": 1,
     "filtering": 2,
     "calibration": 2,

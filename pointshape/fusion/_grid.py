@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pointshape.errors import InputError
+from pointshape.limits import LIMITS
+from pointshape.limits import value as limit_value
 
 __all__ = [
     "MAX_VOXELS",
@@ -32,9 +34,10 @@ __all__ = [
     "roi_from_points",
 ]
 
-#: Largest number of voxels a grid may have unless told otherwise (``max_voxels``):
-#: 30 million voxels are 150 MB of grid, a 0.62 m cube at 2 mm.
-MAX_VOXELS = 30_000_000
+#: Largest number of voxels a grid may have unless told otherwise (``max_voxels``): the
+#: ``voxels`` limit of :mod:`pointshape.limits` (30 million voxels are 150 MB of grid, a
+#: 0.62 m cube at 2 mm; the variable ``POINTSHAPE_MAX_VOXELS`` raises it).
+MAX_VOXELS = LIMITS["voxels"].default
 
 
 def log_odds(p: float | np.ndarray) -> float | np.ndarray:
@@ -124,7 +127,7 @@ class GridSpec:
         roi_min: np.typing.ArrayLike,
         roi_max: np.typing.ArrayLike,
         voxel_size: float = 0.002,
-        max_voxels: int = MAX_VOXELS,
+        max_voxels: int | None = None,
     ) -> GridSpec:
         """The grid of voxels (aligned to multiples of ``voxel_size``) that covers a box.
 
@@ -133,7 +136,11 @@ class GridSpec:
         InputError
             ``voxel_size <= 0``, a box that is not finite or is empty, or a grid of more
             than ``max_voxels`` voxels (the message gives the count and how to raise it).
+            ``None`` takes the ``voxels`` limit of :mod:`pointshape.limits` (its environment
+            variable ``POINTSHAPE_MAX_VOXELS`` if set); 0 turns the limit off.
         """
+        if max_voxels is None:
+            max_voxels = limit_value("voxels")
         v = float(voxel_size)
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"voxel_size must be a positive number of metres, got {voxel_size}")
@@ -153,12 +160,13 @@ class GridSpec:
         origin = np.floor(lo / v) * v
         shape = np.maximum(np.ceil((hi - origin) / v - 1e-9), 1).astype(np.int64)
         n = int(np.prod(shape.astype(object)))
-        if n > int(max_voxels):
+        if max_voxels and n > int(max_voxels):
             size = (hi - lo).round(4).tolist()
             raise InputError(
                 f"the ROI {size} m at voxel_size {v} m needs {n:,} voxels "
                 f"({shape[0]} x {shape[1]} x {shape[2]}), more than the limit "
-                f"max_voxels = {int(max_voxels):,}; raise max_voxels, use a larger "
+                f"max_voxels = {int(max_voxels):,}; raise max_voxels (or the variable "
+                "POINTSHAPE_MAX_VOXELS), use a larger "
                 "voxel_size or a smaller ROI"
             )
         return cls(tuple(float(x) for x in origin), v, tuple(int(s) for s in shape))

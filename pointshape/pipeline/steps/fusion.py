@@ -77,7 +77,9 @@ class TouchMapParams(StepParams):
     roi_margin_m: float = Field(0.03, ge=0, le=10, description="grown around the contacts' box")
     roi_min: list[float] | None = Field(None, min_length=3, max_length=3, description="m")
     roi_max: list[float] | None = Field(None, min_length=3, max_length=3, description="m")
-    max_voxels: int = Field(30_000_000, ge=1, description="largest grid allowed")
+    max_voxels: int | None = Field(
+        None, ge=0, description="largest grid allowed (None: the POINTSHAPE_MAX_VOXELS limit)"
+    )
     rule: UpdateRule = Field(default_factory=UpdateRule)
     clearance_m: float = Field(0.002, ge=0, le=0.1, description="free space stops before a contact")
     spread_m: float = Field(0.0015, ge=0, le=0.05, description="hit spread across the normal")
