@@ -34,7 +34,7 @@ LIMITS: dict[str, Limit] = {
     for lim in (
         Limit("image_pixels", 25_000_000, "POINTSHAPE_MAX_IMAGE_PIXELS", "pixels per image"),
         Limit(
-            "tracker_records", 250_000, "POINTSHAPE_MAX_TRACKER_RECORDS", "records per recording"
+            "tracker_records", 2_000_000, "POINTSHAPE_MAX_TRACKER_RECORDS", "records per recording"
         ),
         Limit("cloud_points", 5_000_000, "POINTSHAPE_MAX_CLOUD_POINTS", "points per cloud file"),
         Limit("voxels", 30_000_000, "POINTSHAPE_MAX_VOXELS", "voxels per occupancy grid"),
