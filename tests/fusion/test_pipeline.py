@@ -14,6 +14,8 @@ FILES = [
     "stereo_mesh.ply",
     "fused_mesh.ply",
     "fused_mesh.obj",
+    "tactile_mesh.obj",
+    "stereo_mesh.obj",
     "tactile_occupancy.npz",
     "stereo_occupancy.npz",
     "fused_occupancy.npz",

@@ -347,7 +347,7 @@ def export_fusion(ctx: RunContext, p: ExportFusionParams) -> None:
         write_occupancy_npz(ctx.output(f"{name}_occupancy.npz"), m)
         files.append(f"{name}_occupancy.npz")
         V, F = state.meshes.get(name, (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)))
-        for fmt in ("ply", "obj") if name == "fused" else ("ply",):
+        for fmt in ("ply", "obj"):  # every map's mesh in both formats (the contract)
             write_map_mesh(ctx.output(f"{name}_mesh.{fmt}"), V, F, MESH_RGB[name])
             files.append(f"{name}_mesh.{fmt}")
     write_occupied_ply(ctx.output("fused_occupancy.ply"), state.maps["fused"])
