@@ -3,9 +3,8 @@
 A row is built from the session's outcome and its run folder (result.json): the
 points, outliers and primitives, and, where a ``truth.json`` lies beside the input
 (the simulator writes one), each true sphere or cylinder matched with the estimate of
-its type nearest to it, and the fused mesh's distance to the true surface. Those
-scores use the simulator's signed distances of the true primitives, not the fitting
-or fusion code they score.
+its type nearest to it, and the fused map's scores by ``pointshape.evaluation`` (the
+scorer of ``pointshape evaluate reconstruction``, which shares no code with the fusion).
 """
 
 from __future__ import annotations
@@ -92,62 +91,31 @@ def match_truth(
     return out
 
 
-def _truth_solids(truth: Mapping[str, Any]) -> list | None:
-    """The simulator's solids for the true primitives (None if one is of another type)."""
-    from pointshape.sim.objects import Cylinder, Sphere
-
-    solids = []
-    for t in truth.get("primitives") or []:
-        c = np.asarray(t["center"], dtype=np.float64)
-        if t.get("type") == "sphere":
-            solids.append(
-                Sphere(
-                    t.get("name", ""),
-                    True,
-                    None,
-                    c,
-                    float(t["radius"]),
-                    np.array([0.0, 0.0, 1.0]),
-                    (0.0, 180.0),
-                )
-            )
-        elif t.get("type") == "cylinder":
-            axis = np.asarray(t["axis"], dtype=np.float64)
-            solids.append(
-                Cylinder(
-                    t.get("name", ""),
-                    True,
-                    None,
-                    c,
-                    axis / np.linalg.norm(axis),
-                    float(t["height"]),
-                    (0.0, 1.0),
-                    float(t["radius"]),
-                )
-            )
-        else:
-            return None
-    return solids or None
-
-
-def fusion_scores(run_dir: Path, truth: Mapping[str, Any]) -> dict[str, float]:
-    """Distance of the fused mesh's vertices to the true surface (mean, 95th percentile, m)."""
-    mesh = run_dir / "fused_mesh.ply"
-    solids = _truth_solids(truth)
-    if not mesh.is_file() or solids is None:
+def fusion_scores(run_dir: Path, truth_file: Path) -> dict[str, Any]:
+    """Scores of the fused map against the session's truth, by ``pointshape.evaluation``
+    (the same code as ``pointshape evaluate reconstruction``, which does not import the
+    fusion it scores): completeness, median / 90th percentile distance and share within
+    3 mm of the fused mesh, Brier and ECE of its voxels. Empty without a fused map or a
+    truth the scorer can rebuild."""
+    if not (run_dir / "fused_mesh.ply").is_file() or not truth_file.is_file():
         return {}
     from pointshape.errors import PointshapeError
-    from pointshape.primitives.meshes import read_mesh
+    from pointshape.evaluation import evaluate_run, load_truth
 
     try:
-        verts, _ = read_mesh(mesh)
+        fused = evaluate_run(run_dir, load_truth(truth_file))["maps"].get("fused", {})
     except PointshapeError:
         return {}
-    dist = np.min(np.abs(np.stack([s.sdf(verts) for s in solids])), axis=0)
-    return {
-        "mesh_to_truth_mean_m": round(float(np.mean(dist)), 6),
-        "mesh_to_truth_p95_m": round(float(np.percentile(dist, 95)), 6),
+    mesh, occ = fused.get("mesh", {}), fused.get("occupancy", {})
+    scores = {
+        "completeness": mesh.get("completeness"),
+        "median_m": mesh.get("median_m"),
+        "p90_m": mesh.get("p90_m"),
+        "within_3mm": mesh.get("within_threshold"),
+        "brier": occ.get("brier"),
+        "ece": occ.get("ece"),
     }
+    return {k: round(float(v), 6) for k, v in scores.items() if v is not None}
 
 
 def session_row(session: Session, outcome: Mapping[str, Any], out_dir: Path) -> dict[str, Any]:
@@ -179,8 +147,9 @@ def session_row(session: Session, outcome: Mapping[str, Any], out_dir: Path) -> 
         row["truth_matches"] = match_truth(row["primitives"], truth)
     if isinstance(fusion, dict):
         row["fusion"] = dict(fusion)
-        if isinstance(truth, dict):
-            row["fusion"].update(fusion_scores(run_dir, truth))
+        scores = fusion_scores(run_dir, truth_path(session.input))
+        if scores:
+            row["fusion"]["scores"] = scores
     return row
 
 

@@ -5,12 +5,15 @@ from __future__ import annotations
 import csv
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pointshape.batch import Session, match_truth, session_row, summary_csv
 from pointshape.batch.summary import CSV_COLUMNS, fusion_scores
+
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 
 TRUTH = {
     "object": "ball_on_post",
@@ -46,7 +49,10 @@ def _run_folder(tmp_path, result: dict):
     session_dir = tmp_path / "session"
     session_dir.mkdir()
     (session_dir / "recording.txt").write_text("x\n")
-    (session_dir / "truth.json").write_text(json.dumps(TRUTH))
+    # the simulator's truth of the same ball on a post (TRUTH is its primitives)
+    (session_dir / "truth.json").write_text(
+        (DATASETS / "objects/ball_on_post/truth.json").read_text()
+    )
     out = tmp_path / "out"
     run = out / "run1"
     run.mkdir(parents=True)
@@ -79,19 +85,28 @@ def test_failed_session_row_has_no_results(tmp_path):
     assert row["points"] is None and row["error"] == "bad" and row["primitives"] == []
 
 
+BALL_TRUTH = DATASETS / "objects" / "ball" / "truth.json"  # a sphere r 60 mm at (0.4, 0, 0.06)
+
+
 def test_fusion_scores_of_a_synthetic_fused_mesh(tmp_path):
-    """A sphere mesh 2 mm outside the true ball: its vertices are ~2 mm from the surface."""
-    truth = {"primitives": TRUTH["primitives"][:1]}
-    _sphere_mesh(tmp_path / "fused_mesh.ply", 0.042, [0.4, 0.0, 0.188])
-    scores = fusion_scores(tmp_path, truth)
-    assert scores["mesh_to_truth_mean_m"] == pytest.approx(0.002, abs=1e-4)
-    assert scores["mesh_to_truth_p95_m"] == pytest.approx(0.002, abs=1e-4)
+    """A sphere mesh 2 mm outside the true ball: complete at 3 mm, ~2 mm from the surface."""
+    _sphere_mesh(tmp_path / "fused_mesh.ply", 0.062, [0.4, 0.0, 0.06])
+    scores = fusion_scores(tmp_path, BALL_TRUTH)
+    assert scores["completeness"] > 0.95
+    assert scores["median_m"] == pytest.approx(0.002, abs=5e-4)  # faceted: flats lie inside
+    assert scores["within_3mm"] > 0.95
 
 
-def test_fusion_scores_need_a_mesh_and_known_solids(tmp_path):
-    assert fusion_scores(tmp_path, TRUTH) == {}
-    _sphere_mesh(tmp_path / "fused_mesh.ply", 0.04, [0.4, 0.0, 0.188])
-    assert fusion_scores(tmp_path, {"primitives": [{"type": "plane", "center": [0, 0, 0]}]}) == {}
+def test_fusion_scores_of_a_mesh_far_off_are_low(tmp_path):
+    _sphere_mesh(tmp_path / "fused_mesh.ply", 0.07, [0.4, 0.0, 0.06])  # 10 mm outside
+    scores = fusion_scores(tmp_path, BALL_TRUTH)
+    assert scores["completeness"] < 0.05 and scores["median_m"] > 0.009
+
+
+def test_fusion_scores_need_a_mesh_and_a_truth(tmp_path):
+    assert fusion_scores(tmp_path, BALL_TRUTH) == {}
+    _sphere_mesh(tmp_path / "fused_mesh.ply", 0.06, [0.4, 0.0, 0.06])
+    assert fusion_scores(tmp_path, tmp_path / "no_truth.json") == {}
 
 
 def test_fusion_row_and_csv_columns(tmp_path):
@@ -102,7 +117,7 @@ def test_fusion_row_and_csv_columns(tmp_path):
     _sphere_mesh(run / "fused_mesh.ply", 0.041, [0.4, 0.0, 0.188])
     row = session_row(session, {"status": "ok", "error": "", "seconds": 3.0}, out)
     assert row["fusion"]["fused"]["n_occupied"] == 4
-    assert 0.0 < row["fusion"]["mesh_to_truth_mean_m"] < 0.0011
+    assert row["fusion"]["scores"]["median_m"] < 0.0015  # 1 mm outside the true ball
     records = list(csv.DictReader(io.StringIO(summary_csv([row]))))
     rec = records[0]
     assert list(rec)[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)
