@@ -30,6 +30,8 @@ from pointshape.render._colors import OUTLIER_RGB, colors_for
 REPORT_FILES = ("report.html", "plotly.min.js")
 #: Meshes the fusion pipeline writes into a run folder (DESIGN.md's contract).
 FUSION_MESHES = ("fused_mesh.ply", "tactile_mesh.ply", "stereo_mesh.ply")
+#: Meshes of the 3-D view that start hidden (shown by a click on the legend).
+HIDDEN_MESHES = ("tactile_mesh", "stereo_mesh")
 #: Most points per cloud in the 3-D view (every k-th point beyond that).
 MAX_VIEW_POINTS = 20000
 
@@ -177,7 +179,9 @@ def view_traces(
     """plotly.js traces (plain JSON) of the clouds and triangle meshes of a run.
 
     The cloud ``points`` is shown, other clouds start hidden (a click on the legend
-    shows them); points are coloured by label, then image colour, then station.
+    shows them); points are coloured by label, then image colour, then station. Of the
+    maps' meshes only the fused one is shown at first (the single-sensor meshes would
+    cover it).
     """
     traces: list[dict[str, Any]] = []
     for name, pcd in (clouds or {}).items():
@@ -220,6 +224,7 @@ def view_traces(
                 "opacity": 0.45,
                 "flatshading": True,
                 "showlegend": True,
+                "visible": "legendonly" if name in HIDDEN_MESHES else True,
             }
         )
     return traces

@@ -111,6 +111,11 @@ class TestViewTraces:
         traces = view_traces({"points": _cylinder_points(10), "stereo": _cylinder_points(10)})
         assert [t["visible"] for t in traces] == [True, "legendonly"]
 
+    def test_only_the_fused_map_mesh_starts_shown(self):
+        tri = (np.eye(3), [[0, 1, 2]], (0.5, 0.5, 0.5))
+        traces = view_traces(None, {"fused_mesh": tri, "tactile_mesh": tri, "stereo_mesh": tri})
+        assert [t["visible"] for t in traces] == [True, "legendonly", "legendonly"]
+
     def test_empty_cloud_and_mesh_are_left_out(self):
         assert (
             view_traces({"points": np.zeros((0, 3))}, {"m": (np.zeros((0, 3)), [], (0, 0, 0))})
