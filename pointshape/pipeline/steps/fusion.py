@@ -147,7 +147,7 @@ def touch_map(ctx: RunContext, p: TouchMapParams) -> None:
             max_step_m=p.max_step_m,
         )
     except InputError as exc:
-        raise InputError(f"step {ctx.step}: {exc}") from None
+        raise exc.add_context(key=f"step {ctx.step}") from None
     if (p.roi_min is None) != (p.roi_max is None):
         raise ConfigError(f"step {ctx.step}: give both roi_min and roi_max, or neither")
     try:
@@ -158,8 +158,8 @@ def touch_map(ctx: RunContext, p: TouchMapParams) -> None:
                 raise InputError("no contact to make the ROI from; give roi_min and roi_max")
             lo, hi = roi_from_points(contacts.points, p.roi_margin_m)
         spec = GridSpec.from_roi(lo, hi, p.voxel_size, p.max_voxels)
-    except InputError as exc:
-        raise ConfigError(f"step {ctx.step}: {exc}") from None
+    except InputError as exc:  # the ROI and voxel size are the step's parameters
+        raise ConfigError.from_error(exc, key=f"step {ctx.step}") from None
     params = OccupancyParams(**p.rule.model_dump())
     model = TouchModel(
         n_sigma=p.n_sigma,
@@ -424,7 +424,7 @@ def render_fusion(ctx: RunContext, p: RenderFusionParams) -> None:
         else:
             files = []
     except RenderError as exc:
-        raise RenderError(f"step {ctx.step}: {exc}") from None
+        raise exc.add_context(key=f"step {ctx.step}") from None
     maps = {k: state.maps[k] for k in MAPS if k in state.maps}
     plot_maps(ctx.output(f"{p.name}_maps.png"), maps)
     plot_slice(ctx.output(f"{p.name}_slice.png"), state.maps["fused"], p.slice_axis, p.slice_at_m)
