@@ -123,7 +123,9 @@ def _error_lines(exc: PointshapeError) -> list[str]:
     A message that embeds a multi-line value (a numpy array's repr) is folded, so that
     each printed line is one complete ``error:``.
     """
-    problems = getattr(exc, "problems", None) or [str(exc)]
+    problems = getattr(exc, "problems", None) or []
+    if len(problems) <= 1:  # one problem: its structured fields (file, line, key) format it
+        problems = [str(exc)]
     lines = [" ".join(str(p).split()) for p in problems]
     return [ln for ln in lines if ln] or [type(exc).__name__]
 
