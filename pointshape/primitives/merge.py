@@ -108,6 +108,7 @@ PARAMETER_BOUNDS: dict[str, Bound] = {
     "min_sphere_coverage": Bound(0, 1, hi_open=True),
     "min_cylinder_coverage": Bound(0, 1, hi_open=True),
     "reject_cones_deg": Bound(0, 90, lo_closed=False, optional=True),
+    "max_radius_change": Bound(0, 10, lo_closed=False, optional=True),
     "n_neighbors": Bound(1, 100, integer=True),
     "min_shared": Bound(1, 10_000, integer=True),
     "max_fit_points": Bound(20, 1_000_000, integer=True),
@@ -160,6 +161,14 @@ class PrimitiveMerger:
         Fraction of a sphere's directions (72 equal-area cells) its points must reach.
     min_cylinder_coverage : float
         Fraction of the turn around a cylinder's axis (36 sectors) its points must reach.
+    max_radius_change : float or None
+        A cylinder's radius must hold along its axis: its points are cut into five slices
+        of equal count along the axis, each slice gets a circle of its own (centre and
+        radius free, :func:`cylinder_profile`), and the median over slices of
+        ``|r_slice - r| / r`` must be at most this (half of the height has the cylinder's
+        radius). A detergent jug's rounded side, which a tilted cylinder fits almost at
+        the noise level, has slice radii of 31-81 mm against its cylinder's 85 mm;
+        ``None`` skips the test.
     reject_cones_deg : float or None
         A group that a cone of at least this half-angle explains clearly better (BIC
         lower by 10) than its sphere, cylinder or plane is no primitive (a bottle's
@@ -215,6 +224,7 @@ class PrimitiveMerger:
         min_sphere_coverage: float = 0.2,
         min_cylinder_coverage: float = 0.3,
         reject_cones_deg: float | None = 10.0,
+        max_radius_change: float | None = 0.1,
         n_neighbors: int = 8,
         min_shared: int = 3,
         max_fit_points: int = 300,
@@ -234,6 +244,7 @@ class PrimitiveMerger:
         self.min_sphere_coverage = min_sphere_coverage
         self.min_cylinder_coverage = min_cylinder_coverage
         self.reject_cones_deg = reject_cones_deg
+        self.max_radius_change = max_radius_change
         self.n_neighbors = n_neighbors
         self.min_shared = min_shared
         self.max_fit_points = max_fit_points
@@ -633,7 +644,7 @@ class PrimitiveMerger:
                 refit.append(replace(q, components=p.components))
             prims = refit
         point_labels = self._assign(X, inlier, prims, thr) if prims else np.full(len(X), -1)
-        final = []
+        final, kept = [], []
         for i, p in enumerate(prims):
             idx = np.flatnonzero(point_labels == i)
             keep = _trim_extent(X[idx], p, thr)
@@ -648,6 +659,12 @@ class PrimitiveMerger:
                 t = (X[idx] - p.center) @ p.axis
                 tmin, tmax = float(t.min()), float(t.max())
                 p = replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax), height=tmax - tmin)
+            problem = self._profile_problem(X[idx], p) if len(idx) else None
+            if problem:
+                self.rejected_.append({"components": p.components, "reason": problem})
+                point_labels[idx] = -1
+                continue
+            kept.append(i)
             r = p.residuals(X[idx])
             final.append(
                 replace(
@@ -657,11 +674,13 @@ class PrimitiveMerger:
                     rms=float(np.sqrt(np.mean(r * r))) if len(idx) else p.rms,
                 )
             )
+        to_final = np.full(len(prims) + 1, -1, dtype=np.int64)  # -1 stays -1 (last entry)
+        to_final[kept] = np.arange(len(kept))
         order = sorted(range(len(final)), key=lambda i: -final[i].n_points)  # largest first
         remap = np.full(len(final) + 1, -1, dtype=np.int64)
         remap[order] = np.arange(len(final))
         self.primitives_ = [final[i] for i in order]
-        self.labels_ = remap[point_labels.astype(np.int64)]  # -1 stays -1 (last entry)
+        self.labels_ = remap[to_final[point_labels.astype(np.int64)]]
 
     def _join_arcs(
         self, X: np.ndarray, prims: list[Primitive], point_labels: np.ndarray
@@ -808,6 +827,25 @@ class PrimitiveMerger:
                 f"{chosen.prim.type} ({scale_cone * 1e3:.2f} vs {scale * 1e3:.2f} mm)"
             )
         return None
+
+    def _profile_problem(self, x: np.ndarray, p: Primitive) -> str | None:
+        """Why a cylinder's radius does not hold along its axis (None when it does)."""
+        if p.type != "cylinder" or self.max_radius_change is None:
+            return None
+        radii, se = cylinder_profile(x, p, with_errors=True)
+        ok = np.isfinite(radii)
+        if ok.sum() < 3:
+            return None
+        # a slice disagrees when it is off by more than the relative tolerance and
+        # by more than three of its own standard errors (a short arc's radius is loose)
+        off = np.abs(radii[ok] - p.radius)
+        bad = (off > self.max_radius_change * p.radius) & (off > 3.0 * se[ok])
+        if bad.sum() * 2 <= ok.sum():
+            return None
+        return (
+            f"cylinder radius not constant along its axis: slice radii "
+            f"{np.round(radii * 1e3, 1).tolist()} mm against {p.radius * 1e3:.1f} mm"
+        )
 
     def _coverage_problem(self, x: np.ndarray, p: Primitive) -> str | None:
         if p.type == "sphere" and self.min_sphere_coverage > 0:
@@ -987,6 +1025,43 @@ def cylinder_coverage(
         ((np.arctan2(v, u) + np.pi) / (2 * np.pi) * n_sectors).astype(int), n_sectors - 1
     )
     return len(np.unique(sector)) / n_sectors
+
+
+def cylinder_profile(
+    points: np.typing.ArrayLike,
+    cylinder: Primitive,
+    n_slices: int = 5,
+    min_slice: int = 8,
+    with_errors: bool = False,
+):
+    """Radius of each of ``n_slices`` slices of equal count along a cylinder's axis.
+
+    Each slice's points, projected on the plane normal to the axis, get a circle of their
+    own (algebraic least squares, Kasa's fit: centre and radius free; a few lines of
+    numpy, no library fits a 2-D circle this way). On a cylinder every slice has the
+    cylinder's radius; on a jug, a bottle's shoulder or a handle it changes along the
+    axis. NaN for a slice of fewer than ``min_slice`` points. With ``with_errors``, also
+    each radius's standard error (from the linear fit's covariance, to first order).
+    """
+    y = np.asarray(points, dtype=np.float64) - cylinder.center
+    t = y @ cylinder.axis
+    u, v = y @ cylinder.frame[:, 0], y @ cylinder.frame[:, 1]
+    order = np.argsort(t, kind="stable")
+    radii, errors = np.full(n_slices, np.nan), np.full(n_slices, np.nan)
+    for k, part in enumerate(np.array_split(order, n_slices)):
+        if len(part) < min_slice:
+            continue
+        a = np.c_[2 * u[part], 2 * v[part], np.ones(len(part))]
+        b = u[part] ** 2 + v[part] ** 2
+        (cu, cv, c0), *_ = np.linalg.lstsq(a, b, rcond=None)
+        r = np.sqrt(max(c0 + cu * cu + cv * cv, 0.0))
+        radii[k] = r
+        if with_errors and r > 0:
+            res = b - a @ np.array([cu, cv, c0])
+            cov = np.linalg.pinv(a.T @ a) * (res @ res) / max(len(part) - 3, 1)
+            g = np.array([cu, cv, 0.5]) / r  # gradient of sqrt(c0 + cu^2 + cv^2)
+            errors[k] = float(np.sqrt(max(g @ cov @ g, 0.0)))
+    return (radii, errors) if with_errors else radii
 
 
 def _refit(points: np.ndarray, p: Primitive, loss: str | None) -> Primitive:

@@ -212,7 +212,8 @@ def retrieve_shapes(
     random_state: int = 0,
     max_samples: int | None = 5000,
     matching: str = "fitted",
-    passes: int = 1,
+    passes: int = 2,
+    min_unexplained: float = 0.1,
 ) -> ShapeRetrieval:
     """Retrieve whole spheres, cylinders and planes from a point set.
 
@@ -244,9 +245,14 @@ def retrieve_shapes(
         Start of each primitive's covariance matching (:func:`describe_primitive`):
         the fitted frame with the axis held (default), or the paper's eigenvectors.
     passes : {1, 2}
-        2: the inliers that no primitive explains after the merge get a mixture and a
-        merge of their own (at the first pass's noise level) and their primitives are
-        added (a scene whose table takes most components: PCL's carton-and-bottle scan).
+        2 (default): when the inliers that no primitive explains after the merge are at
+        least ``min_unexplained`` of the inliers, they get a mixture and a merge of their
+        own (at the first pass's noise level) and their primitives are added (a scene
+        whose table takes most components: PCL's carton-and-bottle scan). 1: one pass.
+    min_unexplained : float
+        Share of the inliers left unexplained by the first pass from which the second
+        runs (0.1: PCL's carton-and-bottle scene leaves 16 %, its mug scene and
+        ``caixa.ply`` 5 %, where a second pass only adds small patches).
 
     Returns
     -------
@@ -281,6 +287,8 @@ def retrieve_shapes(
         raise InputError(f"matching must be one of {MATCHING_STARTS}, got {matching!r}")
     if passes not in (1, 2) or isinstance(passes, bool):
         raise InputError(f"passes must be 1 or 2, got {passes!r}")
+    if not 0 <= min_unexplained <= 1:
+        raise InputError(f"min_unexplained must be in [0, 1], got {min_unexplained!r}")
     if not isinstance(outliers, bool | dict):
         raise InputError(
             f"outliers must be true, false or a dict of rule parameters, got {outliers!r}"
@@ -315,7 +323,9 @@ def retrieve_shapes(
     labels = merger.labels_.copy()
     second = None
     if passes == 2:
-        second = _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_state)
+        second = _second_pass(
+            x, labels, mask, comp, merger, k0, max_samples, merge, random_state, min_unexplained
+        )
         if second is not None:
             sub_index, sub_merger, sub_gmm = second
             sub_labels = sub_merger.labels_
@@ -362,18 +372,22 @@ def retrieve_shapes(
     )
 
 
-def _second_pass(x, labels, mask, comp, merger, k0, max_samples, merge, random_state):
+def _second_pass(
+    x, labels, mask, comp, merger, k0, max_samples, merge, random_state, min_unexplained=0.0
+):
     """Mixture and merge again on the inliers no primitive explains (a scene whose table
     took most components leaves the objects on it to a few, which span several surfaces).
 
     Returns (their indices, the second merger, the second mixture), or None when too few
-    points are left: fewer than 100 or than ``min_fraction`` of the inliers.
+    points are left: fewer than 100, than ``min_fraction`` or than ``min_unexplained`` of
+    the inliers.
     """
     from pointshape.segmentation.mdl_gmm import MDLGaussianMixture, min_samples_for
 
     rest = np.flatnonzero((labels < 0) & ~mask & (comp >= 0))
     n_inliers = int((comp >= 0).sum())
-    if len(rest) < max(100, min_samples_for(2, 3), merger.min_fraction * n_inliers):
+    low = max(100, min_samples_for(2, 3), max(merger.min_fraction, min_unexplained) * n_inliers)
+    if len(rest) < low:
         return None
     gmm = MDLGaussianMixture(k0=k0, random_state=random_state, max_samples=max_samples)
     gmm.fit(x[rest])

@@ -224,30 +224,56 @@ def test_full_wine_bottle_run_with_renders(tmp_path):
     assert renders["primitives_iso.png"]["n_meshes"] == 2
 
 
-def test_second_pass_finds_the_bottle_and_the_carton_on_pcls_clorox_scene(tmp_path):
-    """``--set shapes.passes=2`` on PCL's carton-and-bottle scene: the table takes most
-    components of the first mixture; the second, on what no primitive explains, gives the
-    Clorox bottle (r about 63 mm, standing on the table) and the carton's two visible sides.
-    (The detergent jug still comes out as a tilted cylinder: issue 11, not met.)"""
+def _clorox(tmp_path, **shapes):
     data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
     data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
-    next(s for s in data["steps"] if s.get("id") == "shapes")["passes"] = 2
+    step = next(s for s in data["steps"] if s.get("id") == "shapes")
+    for key, value in shapes.items():
+        if key == "merge":
+            step["merge"] = step.get("merge", {}) | value
+        else:
+            step[key] = value
     pipe = parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines)
     src = DATASETS / "pcl_clorox" / "milk_cartoon_all_small_clorox.pcd"
-    report = run_pipeline(pipe, tmp_path / "run", input_path=src)
-    prims = report.result["primitives"]
+    return run_pipeline(pipe, tmp_path / "run", input_path=src).result
+
+
+def test_pcls_clorox_scene_with_defaults_bottle_carton_and_no_jug_cylinder(tmp_path):
+    """Issue 11's "Done when" on PCL's carton-and-bottle scene, with the defaults: the table
+    takes most components of the first mixture; the second pass (the default, as a sixth of
+    the inliers is left unexplained) gives the Clorox bottle (r about 63 mm, standing on the
+    table) and the carton's two visible sides; the detergent jug, which a cylinder 14.5
+    degrees off the table fits almost at the noise level, is no cylinder: its slice radii
+    (31-81 mm against 85 mm) do not hold along the axis, and its points stay unexplained."""
+    result = _clorox(tmp_path)
+    prims = result["primitives"]
     table = prims[0]
-    assert table["type"] == "plane" and table["n_points"] > 0.5 * report.result["n_points"]
-    upright = [
-        p for p in prims if p["type"] == "cylinder" and _angle_deg(p["axis"], table["normal"]) < 3.0
-    ]
-    assert len(upright) == 1 and abs(upright[0]["radius"] - 0.063) < 0.003
+    assert table["type"] == "plane" and table["n_points"] > 0.5 * result["n_points"]
+    cylinders = [p for p in prims if p["type"] == "cylinder"]
+    assert len(cylinders) == 1  # the bottle only: the jug is not reported as a cylinder
+    (bottle,) = cylinders
+    assert abs(bottle["radius"] - 0.063) < 0.003
+    assert _angle_deg(bottle["axis"], table["normal"]) < 3.0
     sides = [
         p
         for p in prims[1:]
         if p["type"] == "plane"
         and abs(_angle_deg(p["normal"], table["normal"]) - 90) < 3
-        and np.linalg.norm(np.subtract(p["center"], upright[0]["center"])) < 0.4
+        and np.linalg.norm(np.subtract(p["center"], bottle["center"])) < 0.4
     ]
     assert len(sides) >= 2
-    assert report.result["retrieval"]["second_pass"]["n_primitives"] >= 3
+    second = result["retrieval"]["second_pass"]
+    assert second["n_primitives"] >= 3
+    (jug,) = [r for r in second["rejected"] if "not constant along its axis" in r["reason"]]
+    assert result["retrieval"]["n_unexplained"] > 494  # the jug's points are counted
+    # the test can fail: without the radius-profile check the jug is a tilted cylinder
+    loose = _clorox(tmp_path / "loose", merge={"max_radius_change": None})["primitives"]
+    tilted = [
+        p
+        for p in loose
+        if p["type"] == "cylinder" and _angle_deg(p["axis"], loose[0]["normal"]) > 10
+    ]
+    assert len(tilted) == 1 and 0.07 < tilted[0]["radius"] < 0.1
+    # one pass only (the issue's baseline): the table alone
+    one = _clorox(tmp_path / "one", passes=1)["primitives"]
+    assert [p["type"] for p in one] == ["plane"]

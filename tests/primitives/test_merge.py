@@ -14,6 +14,7 @@ from pointshape.errors import InputError
 from pointshape.primitives.merge import (
     PrimitiveMerger,
     cylinder_coverage,
+    cylinder_profile,
     robust_scale,
     sphere_coverage,
 )
@@ -212,6 +213,34 @@ def test_coverages_known_answers():
     assert cylinder_coverage(quarter, c) == pytest.approx(0.25)
 
 
+def test_cylinder_profile_known_answers():
+    """Slice radii along the axis: constant on a cylinder (a quarter turn, noisy), the
+    mean radius of each slice on a full turn of a cone (radius growing along the axis)."""
+    rng = np.random.default_rng(4)
+    c = Primitive(
+        type="cylinder",
+        center=np.zeros(3),
+        axis=np.array([0, 0, 1.0]),
+        radius=0.05,
+        height=0.2,
+        frame=np.eye(3),
+    )
+    z = np.sort(rng.uniform(-0.1, 0.1, 2000))
+    for r, expected, turn in (
+        (np.full_like(z, 0.05), np.full(5, 0.05), np.pi / 2),
+        (0.06 + 0.2 * z, None, 2 * np.pi),
+    ):
+        th = rng.uniform(0, turn, 2000)
+        x = np.column_stack([r * np.cos(th), r * np.sin(th), z])
+        radii, se = cylinder_profile(x + rng.normal(0, 2e-4, x.shape), c, with_errors=True)
+        if expected is None:  # each slice's mean radius
+            expected = [part.mean() for part in np.array_split(r, 5)]
+        assert radii == pytest.approx(expected, abs=1.5e-3)
+        assert np.all(se > 0) and np.all(se < 2e-3)
+    radii = cylinder_profile(x[:20], c)
+    assert np.isnan(radii).all()  # slices of 4 points: no circle
+
+
 # ------------------------------------------------------------------ bad input
 def test_bad_input():
     x = ball()
@@ -292,6 +321,7 @@ def test_two_arcs_of_one_cylinder_are_joined():
         ("tol", 101.0),
         ("min_fraction", 1.0),
         ("reject_cones_deg", 95.0),
+        ("max_radius_change", 0.0),
         ("n_refine", 11),
         ("min_points", 5),
         ("max_points", 50),

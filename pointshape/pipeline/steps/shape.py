@@ -133,6 +133,11 @@ class MergeRules(BaseModel):
         description="no primitive where a cone of this half-angle fits "
         "clearly better (a bottle's shoulder); null: off",
     )
+    max_radius_change: float | None = Field(
+        0.1,
+        description="a cylinder's slice radii: median |r_slice - r| / r at most this "
+        "(a jug is no cylinder); null: off",
+    )
     n_neighbors: int = 8
     min_shared: int = 3
     max_fit_points: int = 300
@@ -170,7 +175,14 @@ class RetrieveShapesParams(StepParams):
         "from the eigenvectors (eigen: the paper's start)",
     )
     passes: int = Field(
-        1, ge=1, le=2, description="2: a second mixture and merge on what no primitive explains"
+        2,
+        ge=1,
+        le=2,
+        description="2: a second mixture and merge on what no primitive explains, when it "
+        "is at least min_unexplained of the inliers; 1: one pass",
+    )
+    min_unexplained: float = Field(
+        0.1, ge=0, le=1, description="share of unexplained inliers that starts the second pass"
     )
     outliers: OutlierRules = Field(default_factory=OutlierRules)
     merge: MergeRules = Field(default_factory=MergeRules)
@@ -203,6 +215,7 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
             max_samples=p.max_samples,
             matching=p.matching,
             passes=p.passes,
+            min_unexplained=p.min_unexplained,
         )
     except InputError as exc:
         raise InputError(f"step {ctx.step}: cloud {p.cloud!r}: {exc}") from None
