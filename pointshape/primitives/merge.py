@@ -37,7 +37,8 @@ surface components.
    larger one, refitted to both, explains too is dropped (a strip of a board's rim);
    each primitive is refitted by geometric least squares on its own points (plain,
    then the robust ``loss`` in the last of ``n_refine`` rounds). Primitives left
-   with too few points are dropped.
+   with too few points are dropped, and so is a cylinder whose radius does not hold
+   along its axis (``max_radius_change``, :func:`cylinder_profile`: a jug's side).
 
 The paper's result comes out this way: the wine bottle's body and neck are two
 cylinders; the shoulder's points are absorbed by them near the joins or left
@@ -832,20 +833,28 @@ class PrimitiveMerger:
         """Why a cylinder's radius does not hold along its axis (None when it does)."""
         if p.type != "cylinder" or self.max_radius_change is None:
             return None
-        radii, se = cylinder_profile(x, p, with_errors=True)
+        radii, se, offsets, se_off = cylinder_profile(x, p, with_errors=True)
         ok = np.isfinite(radii)
         if ok.sum() < 3:
             return None
-        # a slice disagrees when it is off by more than the relative tolerance and
-        # by more than three of its own standard errors (a short arc's radius is loose)
+        # a slice disagrees when its circle is off (radius, or centre from the axis) by more
+        # than the relative tolerance and by more than three of its own standard errors
+        # (a short arc's circle is loose)
+        tol = self.max_radius_change * p.radius
         off = np.abs(radii[ok] - p.radius)
-        bad = (off > self.max_radius_change * p.radius) & (off > 3.0 * se[ok])
-        if bad.sum() * 2 <= ok.sum():
-            return None
-        return (
-            f"cylinder radius not constant along its axis: slice radii "
-            f"{np.round(radii * 1e3, 1).tolist()} mm against {p.radius * 1e3:.1f} mm"
-        )
+        bad_r = (off > tol) & (off > 3.0 * se[ok])
+        bad_c = (offsets[ok] > tol) & (offsets[ok] > 3.0 * se_off[ok])
+        if bad_r.sum() * 2 > ok.sum():
+            return (
+                f"cylinder radius not constant along its axis: slice radii "
+                f"{np.round(radii * 1e3, 1).tolist()} mm against {p.radius * 1e3:.1f} mm"
+            )
+        if bad_c.sum() * 2 > ok.sum():
+            return (
+                f"cylinder axis not straight: slice centres "
+                f"{np.round(offsets * 1e3, 1).tolist()} mm off the axis (r {p.radius * 1e3:.1f} mm)"
+            )
+        return None
 
     def _coverage_problem(self, x: np.ndarray, p: Primitive) -> str | None:
         if p.type == "sphere" and self.min_sphere_coverage > 0:
@@ -1040,14 +1049,17 @@ def cylinder_profile(
     own (algebraic least squares, Kasa's fit: centre and radius free; a few lines of
     numpy, no library fits a 2-D circle this way). On a cylinder every slice has the
     cylinder's radius; on a jug, a bottle's shoulder or a handle it changes along the
-    axis. NaN for a slice of fewer than ``min_slice`` points. With ``with_errors``, also
-    each radius's standard error (from the linear fit's covariance, to first order).
+    axis. NaN for a slice of fewer than ``min_slice`` points. With ``with_errors``: the
+    radii, their standard errors (from the linear fit's covariance, to first order), the
+    distance of each slice's centre from the axis (a bent tube, such as a mug's handle,
+    has round slices whose centres leave a straight axis) and its standard error.
     """
     y = np.asarray(points, dtype=np.float64) - cylinder.center
     t = y @ cylinder.axis
     u, v = y @ cylinder.frame[:, 0], y @ cylinder.frame[:, 1]
     order = np.argsort(t, kind="stable")
     radii, errors = np.full(n_slices, np.nan), np.full(n_slices, np.nan)
+    offsets, offset_errors = np.full(n_slices, np.nan), np.full(n_slices, np.nan)
     for k, part in enumerate(np.array_split(order, n_slices)):
         if len(part) < min_slice:
             continue
@@ -1055,13 +1067,18 @@ def cylinder_profile(
         b = u[part] ** 2 + v[part] ** 2
         (cu, cv, c0), *_ = np.linalg.lstsq(a, b, rcond=None)
         r = np.sqrt(max(c0 + cu * cu + cv * cv, 0.0))
-        radii[k] = r
+        radii[k], offsets[k] = r, np.hypot(cu, cv)
         if with_errors and r > 0:
             res = b - a @ np.array([cu, cv, c0])
             cov = np.linalg.pinv(a.T @ a) * (res @ res) / max(len(part) - 3, 1)
             g = np.array([cu, cv, 0.5]) / r  # gradient of sqrt(c0 + cu^2 + cv^2)
             errors[k] = float(np.sqrt(max(g @ cov @ g, 0.0)))
-    return (radii, errors) if with_errors else radii
+            # the offset's error along its own direction (any direction when it is 0)
+            d = np.array([cu, cv]) / offsets[k] if offsets[k] > 0 else np.array([1.0, 0.0])
+            offset_errors[k] = float(np.sqrt(max(d @ cov[:2, :2] @ d, 0.0)))
+    if with_errors:
+        return radii, errors, offsets, offset_errors
+    return radii
 
 
 def _refit(points: np.ndarray, p: Primitive, loss: str | None) -> Primitive:

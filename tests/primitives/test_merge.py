@@ -232,13 +232,32 @@ def test_cylinder_profile_known_answers():
     ):
         th = rng.uniform(0, turn, 2000)
         x = np.column_stack([r * np.cos(th), r * np.sin(th), z])
-        radii, se = cylinder_profile(x + rng.normal(0, 2e-4, x.shape), c, with_errors=True)
+        radii, se, off, se_off = cylinder_profile(
+            x + rng.normal(0, 2e-4, x.shape), c, with_errors=True
+        )
         if expected is None:  # each slice's mean radius
             expected = [part.mean() for part in np.array_split(r, 5)]
         assert radii == pytest.approx(expected, abs=1.5e-3)
         assert np.all(se > 0) and np.all(se < 2e-3)
+        assert np.all(off < 1.5e-3) and np.all(se_off < 2e-3)  # on the axis
     radii = cylinder_profile(x[:20], c)
     assert np.isnan(radii).all()  # slices of 4 points: no circle
+
+
+def test_bent_tube_is_no_cylinder():
+    """A mug handle's patch (a torus: tube r 7 mm bent round 30 mm, 80 degrees of it) is
+    round in every slice but its slice centres leave a straight axis (about 2 mm at the
+    ends and the middle): no cylinder; without the profile check it is one (r 7.0 mm)."""
+    rng = np.random.default_rng(7)
+    phi, th = rng.uniform(-0.7, 0.7, 1500), rng.uniform(0, 2 * np.pi, 1500)
+    ring = 0.03 + 0.007 * np.cos(th)
+    x = np.column_stack([ring * np.cos(phi), ring * np.sin(phi), 0.007 * np.sin(th)])
+    x += rng.normal(scale=NOISE, size=x.shape)
+    labels = np.zeros(len(x), dtype=int)
+    m = PrimitiveMerger().fit(x, labels)
+    assert m.primitives_ == [] and "axis not straight" in m.rejected_[-1]["reason"]
+    (loose,) = PrimitiveMerger(max_radius_change=None).fit(x, labels).primitives_
+    assert loose.type == "cylinder" and abs(loose.radius - 0.007) < 5e-4
 
 
 # ------------------------------------------------------------------ bad input

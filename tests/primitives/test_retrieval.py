@@ -302,3 +302,26 @@ def test_second_pass_only_adds_and_is_checked(results):
     assert set(np.unique(two.labels_)) <= set(range(-1, len(two.primitives)))
     with pytest.raises(InputError, match="passes"):
         retrieve_shapes(pts, passes=3)
+
+
+@pytest.mark.parametrize("rate_hz, seed", [(15, 1), (15, 6), (240, 3)])
+def test_a_mug_handle_traced_often_is_no_cylinder(rate_hz, seed):
+    """Issue 11 item 3: the simulated mug on held-out seeds (not the shipped recording's
+    seed 0). Its handle is a torus; a patch of it came out as a cylinder of r 7.0-7.1 mm
+    (102-1,648 points, 240 Hz: 1,648, as the issue's 1,529). Each slice of that patch is
+    round, but the slice centres leave the straight axis by 0.1-0.24 of the radius (0.00
+    on the body): only the body (r 40 mm) is a cylinder."""
+    from pointshape.sim import load_object, simulate_exploration
+
+    obj = load_object(DATASETS.parent / "configs" / "objects" / "mug.yaml")
+    sim = simulate_exploration(obj, duration_s=60, rate_hz=rate_hz, seed=seed)
+    pts = sim.contacts_from_recording()
+    body = next(p for p in sim.truth["primitives"] if p["type"] == "cylinder")
+    res = retrieve_shapes(pts)
+    (cyl,) = [p for p in res.primitives if p.type == "cylinder"]
+    assert abs(cyl.radius - body["radius"]) < RADIUS_TOL
+    assert _angle_deg(cyl.axis, body["axis"]) < ANGLE_TOL
+    if rate_hz == 240:  # the test can fail: without the profile check, the handle is one
+        loose = retrieve_shapes(pts, merge={"max_radius_change": None})
+        small = [p for p in loose.primitives if p.type == "cylinder" and p.radius < 0.01]
+        assert len(small) == 1 and small[0].n_points > 1000
