@@ -293,8 +293,15 @@ def replace_type(cyl, shape, pts):
 
 
 def test_second_pass_only_adds_and_is_checked(results):
-    res, _, pts = results("tilted_can")
-    two = retrieve_shapes(pts, passes=2)
+    """The second pass keeps the first pass's primitives (the wine bottle leaves 14 % of
+    its inliers unexplained, its shoulder: the pass runs and adds nothing); it runs only
+    where the first leaves a tenth of the inliers unexplained (the tilted can: 0.2 %)."""
+    assert retrieve_shapes(results("tilted_can")[2]).second_pass is None
+    two, _, pts = results("wine_bottle")  # the defaults
+    res = retrieve_shapes(pts, passes=1)
+    assert two.second_pass is not None and res.second_pass is None
+    assert retrieve_shapes(pts, min_unexplained=0.2).second_pass is None
+    assert len(two.primitives) == len(res.primitives) == 2
     assert [p.type for p in two.primitives][: len(res.primitives)] == [
         p.type for p in res.primitives
     ]
@@ -302,6 +309,8 @@ def test_second_pass_only_adds_and_is_checked(results):
     assert set(np.unique(two.labels_)) <= set(range(-1, len(two.primitives)))
     with pytest.raises(InputError, match="passes"):
         retrieve_shapes(pts, passes=3)
+    with pytest.raises(InputError, match="min_unexplained"):
+        retrieve_shapes(pts, min_unexplained=1.5)
 
 
 @pytest.mark.parametrize("rate_hz, seed", [(15, 1), (15, 6), (240, 3)])
