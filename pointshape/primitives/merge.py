@@ -168,8 +168,12 @@ class PrimitiveMerger:
         radius free, :func:`cylinder_profile`), and the median over slices of
         ``|r_slice - r| / r`` must be at most this (half of the height has the cylinder's
         radius). A detergent jug's rounded side, which a tilted cylinder fits almost at
-        the noise level, has slice radii of 31-81 mm against its cylinder's 85 mm;
-        ``None`` skips the test.
+        the noise level, has slice radii of 31-81 mm against its cylinder's 85 mm. The
+        radii must also span at most 3.5 times this (0.35 of the radius at the default):
+        one slice may be off (a bottle's curled base), not a trend. A slice's circle
+        centre must also lie within this share of the radius from the axis (a mug
+        handle's bent tube leaves it). A slice counts as off only beyond three of its
+        standard errors. ``None`` skips the test.
     reject_cones_deg : float or None
         A group that a cone of at least this half-angle explains clearly better (BIC
         lower by 10) than its sphere, cylinder or plane is no primitive (a bottle's
@@ -844,7 +848,13 @@ class PrimitiveMerger:
         off = np.abs(radii[ok] - p.radius)
         bad_r = (off > tol) & (off > 3.0 * se[ok])
         bad_c = (offsets[ok] > tol) & (offsets[ok] > 3.0 * se_off[ok])
-        if bad_r.sum() * 2 > ok.sum():
+        # or the slice radii span more than 3.5 tolerances, beyond three standard errors
+        # of the two ends (the Clorox bottle's curled base slice spans 0.15-0.21 of its
+        # radius at 6-9 mm voxels, the jug 0.66-0.70)
+        lo, hi = int(np.nanargmin(radii)), int(np.nanargmax(radii))
+        span = radii[hi] - radii[lo]
+        wide = span > 3.5 * tol and span > 3.0 * np.hypot(se[lo], se[hi])
+        if bad_r.sum() * 2 > ok.sum() or wide:
             return (
                 f"cylinder radius not constant along its axis: slice radii "
                 f"{np.round(radii * 1e3, 1).tolist()} mm against {p.radius * 1e3:.1f} mm"
