@@ -224,9 +224,11 @@ def test_full_wine_bottle_run_with_renders(tmp_path):
     assert renders["primitives_iso.png"]["n_meshes"] == 2
 
 
-def _clorox(tmp_path, **shapes):
+def _clorox(tmp_path, voxel_size=None, **shapes):
     data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
     data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    if voxel_size is not None:
+        next(s for s in data["steps"] if s.get("op") == "read_cloud")["voxel_size"] = voxel_size
     step = next(s for s in data["steps"] if s.get("id") == "shapes")
     for key, value in shapes.items():
         if key == "merge":
@@ -277,3 +279,13 @@ def test_pcls_clorox_scene_with_defaults_bottle_carton_and_no_jug_cylinder(tmp_p
     # one pass only (the issue's baseline): the table alone
     one = _clorox(tmp_path / "one", passes=1)["primitives"]
     assert [p["type"] for p in one] == ["plane"]
+
+
+def test_pcls_clorox_scene_at_9_mm_the_jug_is_still_no_cylinder(tmp_path):
+    """At 9 mm voxels the jug's slice radii (27-83 mm against 80 mm) have only two slices
+    beyond the tolerance and their errors; their span (0.70 of the radius, the bottle's
+    0.14) rejects it. The bottle stays the one cylinder."""
+    prims = _clorox(tmp_path, voxel_size=0.009)["primitives"]
+    (bottle,) = [p for p in prims if p["type"] == "cylinder"]
+    assert abs(bottle["radius"] - 0.063) < 0.003
+    assert _angle_deg(bottle["axis"], prims[0]["normal"]) < 3.0
