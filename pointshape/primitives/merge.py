@@ -18,10 +18,12 @@ surface components.
 3. **Greedy agglomeration.** Neighbouring pairs are tried best first (by how well
    either part's models already explain the other part; a pair is rejected without a
    fit when a well-determined curved group's model does not explain the other part at
-   all). A merge is accepted when one shape, fitted to the union, fits the union *and
-   each part* at the noise level; the union's shape is chosen by BIC,
-   ``n log(scale^2) + p log n``. Rejections are remembered until one side has grown by
-   half; the loop ends when no pair is accepted.
+   all, unless both parts are sphere-fitted patches: then their union is tried as one
+   cylinder, accepted when it also fits each part within 1.5 times the larger of the
+   noise level and that part's own sphere). A merge is accepted when one shape, fitted
+   to the union, fits the union *and each part* at the noise level; the union's shape is
+   chosen by BIC, ``n log(scale^2) + p log n``. Rejections are remembered until one
+   side has grown by half; the loop ends when no pair is accepted.
 4. **Primitives.** Each group takes the best shape by BIC that fits it at the noise
    level and, for spheres and cylinders, whose surface its points go round enough of
    (``min_sphere_coverage``, ``min_cylinder_coverage``); it must hold at least
@@ -384,6 +386,29 @@ class PrimitiveMerger:
             and best.scale <= tau
         )
 
+    def _both_curved(self, *groups: _Group) -> bool:
+        """Every group's best trial model is a sphere, no cylinder was fitted to any, and
+        cylinders are among the shapes: patches of one curved surface whose union a
+        cylinder may explain though neither part's sphere explains the other. (Planes
+        are left alone: a box's faces must not become a cylinder.)"""
+        return "cylinder" in self.shapes and all(
+            g.best is not None and g.best.prim.type == "sphere" and "cylinder" not in g.fits
+            for g in groups
+        )
+
+    def _explains_parts(self, X: np.ndarray, ev, *groups: _Group, factor: float = 1.5) -> bool:
+        """The union's model ``ev`` fits each part within ``factor`` times the larger of
+        ``noise_`` and that part's own best trial fit: it explains the parts as well as
+        their own models do. (Two arcs of PCL's Clorox bottle: 2.7 and 1.1 mm under the
+        cylinder against 3.9 and 3.3 mm under their spheres; two sides of the carton across
+        its edge: 7.3 and 6.7 mm against 1.1 and 1.6 mm: four faces are no cylinder.)"""
+        prim = ev[2][ev[1]].prim
+        for g in groups:
+            own = g.best.scale if g.best is not None else np.inf
+            if robust_scale(prim.residuals(X[g.index])) > factor * max(self.noise_, own):
+                return False
+        return True
+
     @staticmethod
     def _axis_hints(*groups: _Group) -> list[np.ndarray]:
         hints = []
@@ -522,9 +547,21 @@ class PrimitiveMerger:
                     and _one_way_scale(X, big, small) > 5.0 * tau
                 ):
                     # a well-determined primitive whose model does not explain the other
-                    # part at all (a bottle's body and a patch of its shoulder): no fit
-                    rejected[(a, b)] = (len(groups[a].index), len(groups[b].index))
-                    continue
+                    # part at all (a bottle's body and a patch of its shoulder): no fit,
+                    # unless both parts are curved patches (sphere-fitted) that one
+                    # cylinder may explain (two arcs of a bottle's body; a cylinder is
+                    # never tried on a component alone)
+                    ev = None
+                    if self._both_curved(big, small):
+                        self.n_evaluations_ += 1
+                        ev = self._evaluate(X, groups[a], groups[b], tau, shapes=("cylinder",))
+                        if ev is not None and not self._explains_parts(X, ev, groups[a], groups[b]):
+                            ev = None
+                    if ev is None:
+                        rejected[(a, b)] = (len(groups[a].index), len(groups[b].index))
+                        continue
+                    merged_pair = (a, b, ev)
+                    break
                 self.n_evaluations_ += 1
                 ev = self._evaluate(X, groups[a], groups[b], tau)
                 if ev is None:
@@ -894,12 +931,22 @@ class PrimitiveMerger:
             (int(a), int(b)) for (a, b), c in zip(uniq, counts, strict=True) if c >= self.min_shared
         }
 
-    def _evaluate(self, X: np.ndarray, ga: _Group, gb: _Group, tau: float):
-        """Best acceptable shape for the union of two groups, or None."""
+    def _evaluate(
+        self,
+        X: np.ndarray,
+        ga: _Group,
+        gb: _Group,
+        tau: float,
+        shapes: tuple[str, ...] | None = None,
+    ):
+        """Best acceptable shape (of ``shapes``, default all) for the union of two groups,
+        or None."""
         index = np.r_[ga.index, gb.index]
         if len(index) < 6:
             return None
-        fits = self._fit(X, index, self._axis_hints(ga, gb), gate=4.0 * tau, lazy=True)
+        fits = self._fit(
+            X, index, self._axis_hints(ga, gb), shapes=shapes, gate=4.0 * tau, lazy=True
+        )
         ok = {}
         na = len(ga.index)
         for shape, f in fits.items():

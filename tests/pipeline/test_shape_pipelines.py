@@ -240,6 +240,26 @@ def _clorox(tmp_path, voxel_size=None, **shapes):
     return run_pipeline(pipe, tmp_path / "run", input_path=src).result
 
 
+def _table_bottle_and_sides(result) -> list[dict]:
+    """Check the table (first, most points) and the Clorox bottle (the one cylinder, r about
+    63 mm, along the table normal); return the carton's sides (planes upright near it)."""
+    prims = result["primitives"]
+    table = prims[0]
+    assert table["type"] == "plane" and table["n_points"] > 0.5 * result["n_points"]
+    cylinders = [p for p in prims if p["type"] == "cylinder"]
+    assert len(cylinders) == 1, [(p["type"], p["n_points"]) for p in prims]
+    (bottle,) = cylinders
+    assert abs(bottle["radius"] - 0.063) < 0.003
+    assert _angle_deg(bottle["axis"], table["normal"]) < 3.0
+    return [
+        p
+        for p in prims[1:]
+        if p["type"] == "plane"
+        and abs(_angle_deg(p["normal"], table["normal"]) - 90) < 3
+        and np.linalg.norm(np.subtract(p["center"], bottle["center"])) < 0.4
+    ]
+
+
 def test_pcls_clorox_scene_with_defaults_bottle_carton_and_no_jug_cylinder(tmp_path):
     """Issue 11's "Done when" on PCL's carton-and-bottle scene, with the defaults: the table
     takes most components of the first mixture; the second pass (the default, as a sixth of
@@ -248,22 +268,8 @@ def test_pcls_clorox_scene_with_defaults_bottle_carton_and_no_jug_cylinder(tmp_p
     degrees off the table fits almost at the noise level, is no cylinder: its slice radii
     (31-81 mm against 85 mm) do not hold along the axis, and its points stay unexplained."""
     result = _clorox(tmp_path)
-    prims = result["primitives"]
-    table = prims[0]
-    assert table["type"] == "plane" and table["n_points"] > 0.5 * result["n_points"]
-    cylinders = [p for p in prims if p["type"] == "cylinder"]
-    assert len(cylinders) == 1  # the bottle only: the jug is not reported as a cylinder
-    (bottle,) = cylinders
-    assert abs(bottle["radius"] - 0.063) < 0.003
-    assert _angle_deg(bottle["axis"], table["normal"]) < 3.0
-    sides = [
-        p
-        for p in prims[1:]
-        if p["type"] == "plane"
-        and abs(_angle_deg(p["normal"], table["normal"]) - 90) < 3
-        and np.linalg.norm(np.subtract(p["center"], bottle["center"])) < 0.4
-    ]
-    assert len(sides) >= 2
+    # the bottle is the only cylinder: the jug is not reported as a cylinder
+    assert len(_table_bottle_and_sides(result)) >= 2
     second = result["retrieval"]["second_pass"]
     assert second["n_primitives"] >= 3
     (jug,) = [r for r in second["rejected"] if "not constant along its axis" in r["reason"]]
@@ -289,3 +295,15 @@ def test_pcls_clorox_scene_at_9_mm_the_jug_is_still_no_cylinder(tmp_path):
     (bottle,) = [p for p in prims if p["type"] == "cylinder"]
     assert abs(bottle["radius"] - 0.063) < 0.003
     assert _angle_deg(bottle["axis"], prims[0]["normal"]) < 3.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k0", [15, 20, 30, 40])
+def test_pcls_clorox_scene_does_not_depend_on_k0(tmp_path, k0):
+    """Issue 11 item 2: the answer does not depend on the initial number of Gaussians. With
+    K0 = 30 the second pass cut the bottle's body into two arcs (326 and 277 points) whose
+    spheres do not explain each other; the pair was rejected without a fit and the bottle
+    was lost. Two sphere-fitted parts are now tried as one cylinder (1.99 mm, against 3.9
+    and 3.3 mm under their own spheres); the carton's faces, which planes fit, are not
+    (two sides across its edge would be a 62 mm cylinder at 7.3 mm)."""
+    assert len(_table_bottle_and_sides(_clorox(tmp_path, k0=k0))) == 2
