@@ -103,7 +103,8 @@ def fusion_scores(run_dir: Path, truth_file: Path) -> dict[str, Any]:
     from pointshape.evaluation import evaluate_run, load_truth
 
     try:
-        fused = evaluate_run(run_dir, load_truth(truth_file))["maps"].get("fused", {})
+        report = evaluate_run(run_dir, load_truth(truth_file), names=("fused",))
+        fused = report["maps"].get("fused", {})
     except PointshapeError:
         return {}
     mesh, occ = fused.get("mesh", {}), fused.get("occupancy", {})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -124,8 +125,14 @@ def read_occupancy(path: str | Path) -> dict[str, np.ndarray]:
     return {"origin": origin, "voxel_size": s, "ijk": ijk, "log_odds": lo, "centres": centres}
 
 
-def evaluate_run(run_dir: str | Path, truth: TrueShape, *, seed: int = 0) -> dict[str, Any]:
-    """Score every map a fusion run folder holds.
+def evaluate_run(
+    run_dir: str | Path,
+    truth: TrueShape,
+    *,
+    seed: int = 0,
+    names: Sequence[str] = MAP_NAMES,
+) -> dict[str, Any]:
+    """Score every map a fusion run folder holds (of ``names``; all three by default).
 
     For each of ``tactile``, ``stereo``, ``fused``: ``{name}_mesh.ply`` (completeness,
     accuracy: :func:`~pointshape.evaluation.score_mesh`) and ``{name}_occupancy.npz``
@@ -147,7 +154,7 @@ def evaluate_run(run_dir: str | Path, truth: TrueShape, *, seed: int = 0) -> dic
         raise DataFormatError("run folder not found (expected a `pointshape run` output)", path=run)
     t0 = time.perf_counter()
     maps: dict[str, Any] = {}
-    for name in MAP_NAMES:
+    for name in names:
         mesh_path, occ_path = run / f"{name}_mesh.ply", run / f"{name}_occupancy.npz"
         entry: dict[str, Any] = {}
         if mesh_path.exists():
@@ -162,7 +169,7 @@ def evaluate_run(run_dir: str | Path, truth: TrueShape, *, seed: int = 0) -> dic
         if entry:
             maps[name] = entry
     if not maps:
-        expected = ", ".join(f"{n}_mesh.ply / {n}_occupancy.npz" for n in MAP_NAMES)
+        expected = ", ".join(f"{n}_mesh.ply / {n}_occupancy.npz" for n in names)
         raise DataFormatError(f"no reconstruction in the folder (expected {expected})", path=run)
     return {
         "run_dir": str(run),
