@@ -46,7 +46,7 @@ import typer  # noqa: E402
 
 from pointshape.cli.app import app  # noqa: E402
 from pointshape.errors import PointshapeError  # noqa: E402
-from pointshape.io.outdir import Interrupted, interrupts_raise  # noqa: E402
+from pointshape.io.outdir import Interrupted, interrupts_raise, raise_if_interrupted  # noqa: E402
 
 # typer >= 0.16 vendors its own copy of click: catch usage errors of both copies.
 _CLICK_ERRORS = (click.ClickException,) + tuple(
@@ -78,7 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     """
     with interrupts_raise():
         try:
-            return _main(argv)
+            status = _main(argv)
+            raise_if_interrupted()  # a signal swallowed after the last check still stops it
+            return status
         except Interrupted as exc:
             _ignore_signals()  # a second Ctrl-C must not break the line or the cleanup
             signum = exc.signum
@@ -143,6 +145,7 @@ def _chained_interrupt(exc: BaseException) -> int | None:
 def _main(argv: list[str] | None) -> int:
     try:
         _load_commands()
+        raise_if_interrupted()  # a Ctrl-C during the imports that an extension module swallowed
         status = app(args=argv, prog_name="pointshape", standalone_mode=False)
     except Interrupted:
         raise

@@ -49,8 +49,27 @@ class Interrupted(BaseException):
         super().__init__(signal.Signals(signum).name)
 
 
+#: Signals that raised :class:`Interrupted` in this process since the outermost
+#: :func:`interrupts_raise` began. An exception a signal handler raises can be swallowed:
+#: an extension module that clears every error (Cython's start-up of ``numpy.random``
+#: does, during imports) or a library's bare ``except``. The run then checks this list
+#: where it must not go on (:func:`raise_if_interrupted`).
+_pending: list[int] = []
+
+
 def _raise_interrupted(signum: int, frame) -> None:
+    _pending.append(signum)
     raise Interrupted(signum)
+
+
+def raise_if_interrupted() -> None:
+    """Raise :class:`Interrupted` again if a signal came and its first one was swallowed.
+
+    Called between pipeline steps and before a staging folder becomes the run folder,
+    so that a lost Ctrl-C never ends as a complete run.
+    """
+    if _pending:
+        raise Interrupted(_pending[-1])
 
 
 @contextmanager
@@ -71,6 +90,8 @@ def interrupts_raise(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)) -
         ):
             saved[sig] = old
             signal.signal(sig, _raise_interrupted)
+    if saved:  # no block around this one handles these signals: earlier ones are done with
+        _pending.clear()
     try:
         yield
     finally:
@@ -279,6 +300,7 @@ def staged_output_dir(final: str | Path, inputs: Sequence[str | Path] = ()) -> I
                 "made by pointshape; this folder is replaced by the next run\n"
             )
             yield staging
+            raise_if_interrupted()
             if final.exists():
                 os.replace(final, old)
             os.replace(staging, final)

@@ -12,7 +12,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from pointshape.io.outdir import atomic_write_json, staged_output_dir
+from pointshape.io.outdir import atomic_write_json, raise_if_interrupted, staged_output_dir
 from pointshape.pipeline.config import Pipeline, step_label
 from pointshape.pipeline.context import RunContext
 from pointshape.pipeline.registry import steps
@@ -106,6 +106,7 @@ def run_pipeline(
             ctx.result["input"] = str(inp)
         timings: dict[str, float] = {}
         for index, params in enumerate(pipeline.steps):
+            raise_if_interrupted()
             label = step_label(index, params)
             ctx.step = label
             t0 = time.perf_counter()

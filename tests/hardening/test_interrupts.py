@@ -23,6 +23,7 @@ from pointshape.errors import ConfigError
 from pointshape.io.outdir import (
     MARKER,
     PID_FILE,
+    Interrupted,
     clean_stale_staging,
     run_folder_lock,
     staged_output_dir,
@@ -164,6 +165,41 @@ def test_ctrl_c_during_imports(tmp_path, delay):
     assert err.strip().splitlines() == ["interrupted"], err
     assert "internal error" not in err and dt < 1.5
     assert not out.exists()
+
+
+def _swallowed_signal(sig=signal.SIGINT):
+    """Deliver ``sig`` to this process and swallow what its handler raised.
+
+    What an extension module that clears every error does (Cython's start-up of
+    ``numpy.random`` did, in CI: Ctrl-C 0.38 s into the imports ended as a complete run).
+    """
+    try:
+        os.kill(os.getpid(), sig)
+        time.sleep(0.5)  # the handler runs here, in the main thread
+    except BaseException:  # noqa: BLE001 - the point of the test
+        pass
+
+
+def test_a_swallowed_ctrl_c_during_imports_still_stops_the_run(tmp_path, monkeypatch, capsys):
+    import pointshape.cli as cli
+
+    load = cli._load_commands
+    monkeypatch.setattr(cli, "_load_commands", lambda: (load(), _swallowed_signal()))
+    out = tmp_path / "run"
+    assert main(["run", str(_light_pipeline(tmp_path)), "--out", str(out)]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["interrupted"]
+    assert not out.exists() and _staging(tmp_path) == []
+    # the next run in the same process is not taken for interrupted
+    monkeypatch.setattr(cli, "_load_commands", load)
+    assert main(["run", str(_light_pipeline(tmp_path)), "--out", str(out)]) == 0
+
+
+def test_a_swallowed_sigterm_in_a_block_keeps_the_staging_folder_from_becoming_the_run(tmp_path):
+    out = tmp_path / "run"
+    with pytest.raises(Interrupted), staged_output_dir(out) as staging:
+        (staging / "a.txt").write_text("half\n")
+        _swallowed_signal(signal.SIGTERM)
+    assert not out.exists() and _staging(tmp_path) == []
 
 
 #: Rounds of the random-kill test: 1 in the normal run, more with ``make fuzz``.
