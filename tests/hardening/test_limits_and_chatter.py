@@ -5,7 +5,6 @@ from __future__ import annotations
 import shutil
 import struct
 import subprocess
-import time
 import zlib
 
 import numpy as np
@@ -37,18 +36,23 @@ def _png_header_only(width: int, height: int) -> bytes:
     )
 
 
-def test_huge_image_is_refused_before_decoding(tmp_path):
+def test_huge_image_is_refused_before_decoding(tmp_path, monkeypatch):
     """A 10000 x 10000 stereo pair took 6.7 GB; the header is enough to refuse it."""
+    import cv2
+
     p = tmp_path / "huge.png"
     p.write_bytes(_png_header_only(10_000, 10_000))
-    t0 = time.perf_counter()
+
+    def no_decoding(*args, **kwargs):
+        raise AssertionError("the image was decoded")
+
+    monkeypatch.setattr(cv2, "imdecode", no_decoding)
     with pytest.raises(
         DataFormatError,
         match=r"huge.png: .*100,000,000 pixels.*limit of "
         r"25,000,000.*POINTSHAPE_MAX_IMAGE_PIXELS",
     ):
         read_image(p)
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_image_limit_is_configurable(tmp_path, monkeypatch):

@@ -362,10 +362,7 @@ def test_bad_arguments(bottle, kwargs, match):
         simulate_exploration(bottle, **kwargs)
 
 
-def test_loads_and_runs_every_object_quickly(objects_dir):
-    import time
-
-    t0 = time.perf_counter()
+def test_loads_and_runs_every_object(objects_dir):
     for name in ALL_OBJECTS:
-        simulate_exploration(load_object(objects_dir / f"{name}.yaml"), seed=0)
-    assert time.perf_counter() - t0 < 10.0  # generous: about 0.05 s each here
+        sim = simulate_exploration(load_object(objects_dir / f"{name}.yaml"), seed=0)
+        assert len(sim.skin) == len(sim.phase) > 0, name
