@@ -1,11 +1,12 @@
 """HTML reports: ``report.html`` of a run folder and of a batch folder.
 
-Both pages work offline. A run's page draws its 3-D view with plotly.js, which is
-copied beside the page (``plotly.min.js``, from the ``plotly`` package) so the folder
-is all it needs; a batch page holds matplotlib plots as inline PNGs and links to
-the run folders' renders and reports. The page structure is plain HTML written
-here (no template engine is worth a dependency for two pages); the sortable table
-is a few lines of inline JavaScript.
+Both pages work offline. A run's page draws its 3-D view with plotly.js, which lies
+beside the page (``plotly.min.js``, from the ``plotly`` package) so the folder is all
+it needs: a hard link to the package's file where the file system allows one (4.8 MB a
+copy, per session of a study), else a copy. A batch page holds matplotlib plots as
+inline PNGs and links to the run folders' renders and reports. The page structure is
+plain HTML written here (no template engine is worth a dependency for two pages); the
+sortable table is a few lines of inline JavaScript.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import html
 import io
 import json
 import math
+import os
 import shutil
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -296,6 +298,22 @@ def plotly_js_path() -> Path:
     return Path(str(path))
 
 
+def place_plotly_js(target: Path) -> Path:
+    """Put plotly.js at ``target``: a hard link to the package's file, or a copy.
+
+    A link costs no disk per run folder and reads as an ordinary file (copying or zipping
+    the folder copies it); where linking is refused (another file system, a file system
+    without links) the file is copied.
+    """
+    source = plotly_js_path()
+    target.unlink(missing_ok=True)
+    try:
+        os.link(source, target)
+    except OSError:
+        shutil.copyfile(source, target)
+    return target
+
+
 def run_report_html(
     folder: str | Path,
     result: Mapping[str, Any],
@@ -408,7 +426,7 @@ def write_run_report(
     for name, mesh in _fusion_meshes(folder).items():
         all_meshes.setdefault(name, mesh)
     traces = view_traces(clouds, all_meshes)
-    shutil.copyfile(plotly_js_path(), folder / "plotly.min.js")
+    place_plotly_js(folder / "plotly.min.js")
     return atomic_write_text(
         folder / "report.html", run_report_html(folder, result, manifest, traces)
     )

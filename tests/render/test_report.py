@@ -14,6 +14,8 @@ from pointshape.render.report import (
     REPORT_FILES,
     batch_plots,
     batch_report_html,
+    place_plotly_js,
+    plotly_js_path,
     primitives_table,
     view_traces,
     write_batch_report,
@@ -129,6 +131,23 @@ class TestRunReport:
         page = (fusion_run / "report.html").read_text()
         assert '<script src="plotly.min.js"></script>' in page
         assert "http://" not in page and "https://" not in page.split("<script>")[0]
+
+    def test_plotly_is_linked_not_copied_where_the_file_system_allows(self, tmp_path):
+        src = plotly_js_path()
+        a = place_plotly_js(tmp_path / "a.js")
+        assert a.read_bytes() == src.read_bytes()
+        if a.stat().st_dev != src.stat().st_dev:
+            pytest.skip("the temporary folder is on another file system than plotly")
+        assert a.stat().st_ino == src.stat().st_ino  # one file on disk, not 4.8 MB more
+
+    def test_plotly_is_copied_where_links_are_refused(self, tmp_path, monkeypatch):
+        def refused(*args):
+            raise OSError(18, "Invalid cross-device link")
+
+        monkeypatch.setattr("pointshape.render.report.os.link", refused)
+        a = place_plotly_js(tmp_path / "a.js")
+        assert a.read_bytes() == plotly_js_path().read_bytes()
+        assert a.stat().st_ino != plotly_js_path().stat().st_ino
 
     def test_fusion_mesh_and_section_are_in_the_page(self, fusion_run):
         page = (fusion_run / "report.html").read_text()
