@@ -40,7 +40,9 @@ surface components.
    each primitive is refitted by geometric least squares on its own points (plain,
    then the robust ``loss`` in the last of ``n_refine`` rounds). Primitives left
    with too few points are dropped, and so is a cylinder whose radius does not hold
-   along its axis (``max_radius_change``, :func:`cylinder_profile`: a jug's side).
+   along its axis (``max_radius_change``, :func:`cylinder_profile`: a jug's side), and a
+   sphere or cylinder most of whose points lie on larger primitives (``max_on_larger``:
+   a box's rounded edge between two faces).
 
 The paper's result comes out this way: the wine bottle's body and neck are two
 cylinders; the shoulder's points are absorbed by them near the joins or left
@@ -112,6 +114,7 @@ PARAMETER_BOUNDS: dict[str, Bound] = {
     "min_cylinder_coverage": Bound(0, 1, hi_open=True),
     "reject_cones_deg": Bound(0, 90, lo_closed=False, optional=True),
     "max_radius_change": Bound(0, 10, lo_closed=False, optional=True),
+    "max_on_larger": Bound(0, 1, optional=True),
     "n_neighbors": Bound(1, 100, integer=True),
     "min_shared": Bound(1, 10_000, integer=True),
     "max_fit_points": Bound(20, 1_000_000, integer=True),
@@ -176,6 +179,10 @@ class PrimitiveMerger:
         centre must also lie within this share of the radius from the axis (a mug
         handle's bent tube leaves it). A slice counts as off only beyond three of its
         standard errors. ``None`` skips the test.
+    max_on_larger : float or None
+        A sphere or cylinder with more than this share of its final points within
+        ``point_tol * noise_`` of larger primitives' surfaces is dropped: it is where they
+        meet (a box's rounded edge), not a shape of its own. ``None`` skips the test.
     reject_cones_deg : float or None
         A group that a cone of at least this half-angle explains clearly better (BIC
         lower by 10) than its sphere, cylinder or plane is no primitive (a bottle's
@@ -232,6 +239,7 @@ class PrimitiveMerger:
         min_cylinder_coverage: float = 0.3,
         reject_cones_deg: float | None = 10.0,
         max_radius_change: float | None = 0.1,
+        max_on_larger: float | None = 0.5,
         n_neighbors: int = 8,
         min_shared: int = 3,
         max_fit_points: int = 300,
@@ -252,6 +260,7 @@ class PrimitiveMerger:
         self.min_cylinder_coverage = min_cylinder_coverage
         self.reject_cones_deg = reject_cones_deg
         self.max_radius_change = max_radius_change
+        self.max_on_larger = max_on_larger
         self.n_neighbors = n_neighbors
         self.min_shared = min_shared
         self.max_fit_points = max_fit_points
@@ -686,6 +695,7 @@ class PrimitiveMerger:
                 refit.append(replace(q, components=p.components))
             prims = refit
         point_labels = self._assign(X, inlier, prims, thr) if prims else np.full(len(X), -1)
+        sizes = np.bincount(point_labels[point_labels >= 0], minlength=len(prims))
         final, kept = [], []
         for i, p in enumerate(prims):
             idx = np.flatnonzero(point_labels == i)
@@ -702,6 +712,9 @@ class PrimitiveMerger:
                 tmin, tmax = float(t.min()), float(t.max())
                 p = replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax), height=tmax - tmin)
             problem = self._profile_problem(X[idx], p) if len(idx) else None
+            if not problem and len(idx):
+                larger = [q for j, q in enumerate(prims) if sizes[j] > sizes[i]]
+                problem = self._junction_problem(X[idx], p, larger, thr)
             if problem:
                 self.rejected_.append({"components": p.components, "reason": problem})
                 point_labels[idx] = -1
@@ -900,6 +913,27 @@ class PrimitiveMerger:
             return (
                 f"cylinder axis not straight: slice centres "
                 f"{np.round(offsets * 1e3, 1).tolist()} mm off the axis (r {p.radius * 1e3:.1f} mm)"
+            )
+        return None
+
+    def _junction_problem(
+        self, x: np.ndarray, p: Primitive, larger: list[Primitive], thr: float
+    ) -> str | None:
+        """Why a sphere or cylinder is where larger primitives meet (None when it is not).
+
+        More than ``max_on_larger`` of its points within ``thr`` of the larger primitives'
+        surfaces: a box's rounded edge that a wide cylinder fits at the noise level, and
+        that then takes the ring where its surface cuts a face (``caixa.ply`` with K0 30:
+        63 % of a 118 mm cylinder's points; the real cylinders of the three scans 0-2 %).
+        """
+        if p.type == "plane" or self.max_on_larger is None or not larger:
+            return None
+        dist = np.min(np.column_stack([np.abs(q.residuals(x)) for q in larger]), axis=1)
+        share = float(np.mean(dist <= thr))
+        if share > self.max_on_larger:
+            return (
+                f"{p.type} lies where larger primitives meet: {share:.0%} of its points "
+                f"within {thr * 1e3:.1f} mm of their surfaces"
             )
         return None
 

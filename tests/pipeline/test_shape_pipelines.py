@@ -148,6 +148,30 @@ def test_cloud_shape_defaults_on_a_scan_looking_along_minus_z(tmp_path):
     assert not [p for p in report.result["primitives"] if p["type"] != "plane"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("k0", [20, 30, 40])
+def test_caixa_gives_no_curved_primitive_at_any_k0(tmp_path, k0):
+    """Issue 11 item 2: with K0 = 30 a component on the box's rounded edge was a 118.5 mm
+    cylinder, which then took the ring where its surface cuts the top face (819 points,
+    63 % of them on the three faces). A sphere or cylinder mostly on larger primitives is
+    now where they meet, not a shape; the three faces come out at every K0."""
+    data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    next(s for s in data["steps"] if s.get("id") == "shapes")["k0"] = k0
+    pipe = parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines)
+    report = run_pipeline(pipe, tmp_path / "run", input_path=DATASETS / "pyransac3d" / "caixa.ply")
+    prims = report.result["primitives"]
+    assert [p["type"] for p in prims if p["type"] != "plane"] == []
+    faces = sorted(prims, key=lambda p: -p["n_points"])[:3]
+    assert all(f["n_points"] > 3000 for f in faces)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert abs(_angle_deg(faces[i]["normal"], faces[j]["normal"]) - 90) < 10
+    if k0 == 30:
+        why = [r["reason"] for r in report.result["retrieval"]["rejected"]]
+        assert any("lies where larger primitives meet" in w for w in why), why
+
+
 def test_read_cloud_units_and_crop(tmp_path):
     pts = np.random.default_rng(0).uniform(0, 100, (500, 3))  # centimetres
     (tmp_path / "in").mkdir()

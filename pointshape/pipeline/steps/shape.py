@@ -138,6 +138,11 @@ class MergeRules(BaseModel):
         description="a cylinder's slice radii: median |r_slice - r| / r at most this "
         "(a jug is no cylinder); null: off",
     )
+    max_on_larger: float | None = Field(
+        0.5,
+        description="no sphere or cylinder with more than this share of its points on "
+        "larger primitives (a box's rounded edge); null: off",
+    )
     n_neighbors: int = 8
     min_shared: int = 3
     max_fit_points: int = 300
