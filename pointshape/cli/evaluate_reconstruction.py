@@ -110,7 +110,8 @@ def evaluate_stereo_depth_cmd(
     matcher: Annotated[
         str,
         typer.Option(
-            help="sgbm (compute_disparity, the default), sgbm-raw (OpenCV 3-way SGBM, no "
+            help="sgbm (compute_disparity, the default), sgbm-8 (the same, 8 paths), "
+            "sgbm-raw (OpenCV 3-way SGBM, no "
             "post-processing), sgbm-raw-flipped (the same on the images upside down), "
             "sgbm-raw-hh (8 paths)."
         ),

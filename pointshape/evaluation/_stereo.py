@@ -28,7 +28,7 @@ LOST_M = 0.05
 TABLE_MARGIN_M = 0.15
 
 #: OpenCV SGBM variants compared (``pointshape.sources.stereo.compute_disparity`` uses 3WAY).
-MATCHERS = ("sgbm", "sgbm-raw", "sgbm-raw-flipped", "sgbm-raw-hh")
+MATCHERS = ("sgbm", "sgbm-8", "sgbm-raw", "sgbm-raw-flipped", "sgbm-raw-hh")
 
 
 def _back_project(z: np.ndarray, K: np.ndarray, cam2world: np.ndarray) -> np.ndarray:
@@ -152,7 +152,8 @@ def pair_disparity(left: np.ndarray, right: np.ndarray, matcher: str, num_dispar
     """Disparity of a parallel pair by one of :data:`MATCHERS`.
 
     ``sgbm``: ``pointshape.sources.stereo.compute_disparity`` (OpenCV SGBM 3-way, the
-    project's default, with its hole filling and median); ``sgbm-raw``: OpenCV's 3-way SGBM
+    project's default, with its hole filling and median); ``sgbm-8``: the same with its
+    ``sgbm_paths=8`` (OpenCV's 8-path mode); ``sgbm-raw``: OpenCV's 3-way SGBM
     with the same settings and no post-processing; ``sgbm-raw-flipped``: the same on the
     images turned upside down (its one vertical path then runs bottom-up), turned back;
     ``sgbm-raw-hh``: the 8-path mode.
@@ -161,8 +162,9 @@ def pair_disparity(left: np.ndarray, right: np.ndarray, matcher: str, num_dispar
 
     from pointshape.sources.stereo import compute_disparity
 
-    if matcher == "sgbm":
-        return compute_disparity(left, right, "sgbm", num_disparities)
+    if matcher in ("sgbm", "sgbm-8"):
+        paths = 8 if matcher == "sgbm-8" else 3
+        return compute_disparity(left, right, "sgbm", num_disparities, sgbm_paths=paths)
     if matcher not in MATCHERS:
         raise InputError(f"matcher must be one of {', '.join(MATCHERS)}, got {matcher!r}")
     flip = matcher == "sgbm-raw-flipped"

@@ -199,6 +199,7 @@ def compute_disparity(
     full_width: bool = True,
     p1: int | None = None,
     p2: int | None = None,
+    sgbm_paths: int = 3,
 ) -> np.ndarray:
     """Disparity of a rectified pair, in left-image pixels.
 
@@ -236,6 +237,12 @@ def compute_disparity(
     p1, p2 : int, optional
         SGBM smoothness penalties; default ``8 c b^2`` and ``32 c b^2`` (c channels,
         b block size), OpenCV's recommendation.
+    sgbm_paths : {3, 5, 8}
+        SGBM's aggregation: 3 (``MODE_SGBM_3WAY``, the default and the fastest), 5
+        (``MODE_SGBM``, one pass) or 8 (``MODE_HH``, two passes over the full image). The
+        3-way mode aggregates vertically only from the top, so where disparity changes
+        down the image it lags (about 0.25 mm on the simulated mug's lid); 8 paths remove
+        that at about 3 times the time and many times the memory.
 
     Returns
     -------
@@ -256,6 +263,13 @@ def compute_disparity(
         raise InputError(f"block_size must be odd and in [{lo}, 255] for {method}, got {bs}")
     if median_size not in (0, 1, 3, 5):
         raise InputError(f"median_size must be 0, 1, 3 or 5, got {median_size}")
+    modes = {
+        3: cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+        5: cv2.STEREO_SGBM_MODE_SGBM,
+        8: cv2.STEREO_SGBM_MODE_HH,
+    }
+    if sgbm_paths not in modes:
+        raise InputError(f"sgbm_paths must be 3, 5 or 8, got {sgbm_paths!r}")
     if max_hole_px is not None and max_hole_px < 0:
         raise InputError(f"max_hole_px must be >= 0, got {max_hole_px}")
     if min(speckle_window, speckle_range, uniqueness_ratio) < 0:
@@ -287,7 +301,7 @@ def compute_disparity(
             uniquenessRatio=uniqueness_ratio,
             speckleWindowSize=speckle_window,
             speckleRange=speckle_range,
-            mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+            mode=modes[sgbm_paths],
         )
         raw = matcher.compute(left, right)
     else:

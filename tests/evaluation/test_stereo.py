@@ -54,6 +54,18 @@ def test_sgbm_3way_lags_a_row_fraction_and_hh_does_not():
     assert raw < -0.08 and flipped > 0.08 and abs(hh) < 0.6 * abs(raw)
 
 
+def test_compute_disparity_with_8_paths_centres_the_lid_and_the_table():
+    """``sgbm_paths=8`` (the ``disparity`` step's option) is the post-processed matcher on
+    OpenCV's 8-path mode: the lid's and the table's slant lag goes (docs/simulator.md)."""
+    truth = load_truth(TRUTH)
+    three, eight = evaluate_pair(PAIR, truth, "sgbm"), evaluate_pair(PAIR, truth, "sgbm-8")
+    for region in ("lid", "table"):
+        assert three[region]["disparity_error_px"] < -0.08, region
+        assert abs(eight[region]["disparity_error_px"]) < 0.5 * abs(
+            three[region]["disparity_error_px"]
+        ), region
+
+
 def test_cli_and_errors(tmp_path, capsys):
     assert main(["evaluate", "stereo-depth", PAIR, TRUTH]) == 0
     out = capsys.readouterr().out

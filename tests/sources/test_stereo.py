@@ -123,6 +123,8 @@ def test_compute_disparity_bad_input(layered_pair):
         compute_disparity(np.zeros((4, 4, 2), np.uint8), np.zeros((4, 4, 2), np.uint8))
     with pytest.raises(InputError, match="leaves no column"):
         compute_disparity(left, right, num_disparities=256, full_width=False)
+    with pytest.raises(InputError, match="sgbm_paths must be 3, 5 or 8"):
+        compute_disparity(left, right, sgbm_paths=4)
 
 
 def test_disparity_errors_known_answer():

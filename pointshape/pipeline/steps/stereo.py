@@ -187,6 +187,9 @@ class DisparityParams(StepParams):
     max_hole_px: int | None = Field(None, ge=0, description="default: num_disparities")
     median_size: Literal[0, 1, 3, 5] = 5
     full_width: bool = True
+    sgbm_paths: Literal[3, 5, 8] = Field(
+        3, description="SGBM aggregation paths: 3 (3-way, fast), 5, 8 (no slant lag, 3x time)"
+    )
 
 
 @register_step(DisparityParams)
@@ -207,6 +210,7 @@ def disparity(ctx: RunContext, p: DisparityParams) -> None:
     known = np.isfinite(d)
     ctx.result.setdefault("stereo", {})["disparity"] = {
         "method": p.method,
+        "sgbm_paths": p.sgbm_paths if p.method == "sgbm" else None,
         "num_disparities": nd,
         "coverage": float(known.mean()),
         "median_px": float(np.median(d[known])) if known.any() else None,
