@@ -42,7 +42,9 @@ surface components.
    with too few points are dropped, and so is a cylinder whose radius does not hold
    along its axis (``max_radius_change``, :func:`cylinder_profile`: a jug's side), and a
    sphere or cylinder most of whose points lie on larger primitives (``max_on_larger``:
-   a box's rounded edge between two faces).
+   a box's rounded edge between two faces). A sphere or cylinder that passes is grown:
+   refitted over the unexplained points near it, and kept so when that explains them
+   better (``grow``: a cylinder seeded on one arc of a wall takes the other arc).
 
 The paper's result comes out this way: the wine bottle's body and neck are two
 cylinders; the shoulder's points are absorbed by them near the joins or left
@@ -179,6 +181,9 @@ class PrimitiveMerger:
         centre must also lie within this share of the radius from the axis (a mug
         handle's bent tube leaves it). A slice counts as off only beyond three of its
         standard errors. ``None`` skips the test.
+    grow : bool
+        After the final checks, refit each sphere and cylinder over the unexplained points
+        near it, kept when that explains them better (:meth:`_grow`; a wall's second arc).
     max_on_larger : float or None
         A sphere or cylinder with more than this share of its final points within
         ``point_tol * noise_`` of larger primitives' surfaces is dropped: it is where they
@@ -222,6 +227,9 @@ class PrimitiveMerger:
         Components of each group when the agglomeration stopped.
     rejected_ : list of dict
         Groups that did not make a primitive, with the reason.
+    grown_ : list of dict
+        Primitives that :meth:`_grow` replaced: components, points and radii (mm) before
+        and after.
     n_evaluations_ : int
         Union fits tried.
     """
@@ -240,6 +248,7 @@ class PrimitiveMerger:
         reject_cones_deg: float | None = 10.0,
         max_radius_change: float | None = 0.1,
         max_on_larger: float | None = 0.5,
+        grow: bool = True,
         n_neighbors: int = 8,
         min_shared: int = 3,
         max_fit_points: int = 300,
@@ -261,6 +270,7 @@ class PrimitiveMerger:
         self.reject_cones_deg = reject_cones_deg
         self.max_radius_change = max_radius_change
         self.max_on_larger = max_on_larger
+        self.grow = grow
         self.n_neighbors = n_neighbors
         self.min_shared = min_shared
         self.max_fit_points = max_fit_points
@@ -452,6 +462,7 @@ class PrimitiveMerger:
         self.noise_ = float(self.noise) if self.noise is not None else 0.0  # until estimated
         self.merges_: list[dict] = []
         self.rejected_: list[dict] = []
+        self.grown_: list[dict] = []
         self.n_evaluations_ = 0
         sub = self._decision_subset(len(X))
         xs, ls = X[sub], labels[sub]
@@ -704,21 +715,17 @@ class PrimitiveMerger:
             idx = idx[keep]
             # Components: those whose points went mostly into this primitive.
             own = [c for c in p.components if np.mean(point_labels[labels == c] == i) >= 0.5]
-            if p.type == "cylinder" and len(idx):
-                # the final points (assigned through the extended surface, then trimmed)
-                # set the axis segment: height = their extent along the axis, centre = its
-                # midpoint (DESIGN.md), as fit_cylinder does for the points it was fitted to
-                t = (X[idx] - p.center) @ p.axis
-                tmin, tmax = float(t.min()), float(t.max())
-                p = replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax), height=tmax - tmin)
-            problem = self._profile_problem(X[idx], p) if len(idx) else None
-            if not problem and len(idx):
-                larger = [q for j, q in enumerate(prims) if sizes[j] > sizes[i]]
-                problem = self._junction_problem(X[idx], p, larger, thr)
+            p = _axis_segment(p, X[idx])
+            larger = [q for j, q in enumerate(prims) if sizes[j] > sizes[i]]
+            problem = self._final_problem(X[idx], p, larger, thr) if len(idx) else None
             if problem:
                 self.rejected_.append({"components": p.components, "reason": problem})
                 point_labels[idx] = -1
                 continue
+            grown = self._grow(X, inlier & np.isin(point_labels, (-1, i)), p, idx, larger, thr)
+            if grown is not None:
+                p, idx = grown
+                point_labels[idx] = i
             kept.append(i)
             r = p.residuals(X[idx])
             final.append(
@@ -915,6 +922,79 @@ class PrimitiveMerger:
                 f"{np.round(offsets * 1e3, 1).tolist()} mm off the axis (r {p.radius * 1e3:.1f} mm)"
             )
         return None
+
+    def _at_most(self, index: np.ndarray) -> np.ndarray:
+        """``index``, or a seeded sorted subset of ``max_points`` of it."""
+        if self.max_points is None or len(index) <= self.max_points:
+            return index
+        return np.sort(self._rng.choice(index, self.max_points, replace=False))
+
+    def _final_problem(
+        self, x: np.ndarray, p: Primitive, larger: list[Primitive], thr: float
+    ) -> str | None:
+        """Why a refined primitive on its final points ``x`` is no primitive (None if it is)."""
+        return self._profile_problem(x, p) or self._junction_problem(x, p, larger, thr)
+
+    def _grow(
+        self,
+        X: np.ndarray,
+        free: np.ndarray,
+        p: Primitive,
+        idx: np.ndarray,
+        larger: list[Primitive],
+        thr: float,
+    ) -> tuple[Primitive, np.ndarray] | None:
+        """A sphere or cylinder refitted over the unexplained points near it, if that is better.
+
+        A cylinder seeded on one arc of a wall fits that arc alone with a biased radius and
+        a tilted axis, and the point threshold keeps the other arc out (the PCL mug with 7
+        mm voxels: r 42.3 mm on 292 points; with K0 30: r 42.3 mm, 1.7 deg). Two plain
+        refits over the free points (``free``: unexplained or its own) within three point
+        thresholds, then a robust one within one, reach the whole wall (r 38.6 mm, 366
+        points). The grown primitive replaces ``p`` only when it has more points, fits
+        them at the noise level and at most 0.9 times the robust scale that ``p`` has on
+        them (on the mug 0.62-0.77; where ``p`` was right already, 1.09-1.39: the Clorox
+        bottle, whose curled base a grown fit would follow, stays r 62.7 mm), and when it
+        passes the final checks again: growing never makes a primitive of what was none.
+        """
+        if p.type not in ("sphere", "cylinder") or not self.grow:
+            return None
+        q, near = p, idx
+        try:
+            # the trial refits on a seeded subset (as the plain rounds of step 5); the one
+            # kept is refitted on every point
+            for band, loss in ((3.0, None), (3.0, None), (1.0, self.loss)):
+                d = np.abs(_extended(q, 3.0 * thr).residuals(X))
+                near = np.flatnonzero(free & (d <= band * thr))
+                near = near[_trim_extent(X[near], q, thr)]
+                if len(near) < len(idx):
+                    return None
+                q = _refit(X[self._at_most(near)], q, loss)
+            near = np.flatnonzero(free & (np.abs(_extended(q, 3.0 * thr).residuals(X)) <= thr))
+            near = near[_trim_extent(X[near], q, thr)]
+            sub = self._at_most(near)
+            scale = robust_scale(q.residuals(X[sub]))
+            if (
+                len(near) <= len(idx)
+                or scale > self.tol * self.noise_
+                or scale > 0.9 * robust_scale(p.residuals(X[sub]))
+            ):
+                return None
+            if len(sub) < len(near):
+                q = _refit(X[near], q, self.loss)
+        except InputError:
+            return None
+        q = replace(_axis_segment(q, X[near]), components=p.components)
+        if self._final_problem(X[near], q, larger, thr):
+            return None
+        self.grown_.append(
+            {
+                "components": p.components,
+                "n_points": [len(idx), len(near)],
+                "radius_mm": [round(p.radius * 1e3, 2), round(q.radius * 1e3, 2)],
+            }
+        )
+        return q, near
 
     def _junction_problem(
         self, x: np.ndarray, p: Primitive, larger: list[Primitive], thr: float
@@ -1170,6 +1250,17 @@ def cylinder_profile(
     if with_errors:
         return radii, errors, offsets, offset_errors
     return radii
+
+
+def _axis_segment(p: Primitive, x: np.ndarray) -> Primitive:
+    """A cylinder's axis segment from its final points ``x``: height = their extent along
+    the axis, centre = its midpoint (DESIGN.md), as ``fit_cylinder`` sets it for the points
+    it fitted; other shapes as they are."""
+    if p.type != "cylinder" or not len(x):
+        return p
+    t = (x - p.center) @ p.axis
+    tmin, tmax = float(t.min()), float(t.max())
+    return replace(p, center=p.center + p.axis * 0.5 * (tmin + tmax), height=tmax - tmin)
 
 
 def _refit(points: np.ndarray, p: Primitive, loss: str | None) -> Primitive:

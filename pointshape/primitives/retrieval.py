@@ -368,6 +368,7 @@ def retrieve_shapes(
                 {"components": m["components"], "shape": m["shape"]} for m in second[1].merges_
             ],
             "rejected": second[1].rejected_,
+            "grown": second[1].grown_,
         },
     )
 

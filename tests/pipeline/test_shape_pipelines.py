@@ -148,6 +148,40 @@ def test_cloud_shape_defaults_on_a_scan_looking_along_minus_z(tmp_path):
     assert not [p for p in report.result["primitives"] if p["type"] != "plane"]
 
 
+def _mug_with(tmp_path, **shapes):
+    data, lines = load_mapping(PIPELINES / "cloud_shape.yaml")
+    data["steps"] = [s for s in data["steps"] if s.get("op") != "render"]
+    step = next(s for s in data["steps"] if s.get("id") == "shapes")
+    for key, value in shapes.items():
+        step[key] = step.get(key, {}) | value if key == "merge" else value
+    return run_pipeline(parse_pipeline(data, PIPELINES / "cloud_shape.yaml", lines), tmp_path / "r")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k0", [15, 25, 30, 40])
+def test_pcl_mug_does_not_depend_on_k0(tmp_path, k0):
+    """Issue 11 items 1-2: with K0 25-40 the mug's cylinder was seeded on one arc of its
+    wall (the other arc's component under the minimum size) and stayed there: 3.3 deg at
+    K0 25, r 42.3 mm at 30, 3.5 deg at 40. Grown over the unexplained points near it, it
+    takes the other arc: the issue's "Done when" holds at every K0."""
+    report = _mug_with(tmp_path, k0=k0)
+    prims = report.result["primitives"]
+    table, (mug,) = prims[0], [p for p in prims if p["type"] == "cylinder"]
+    assert abs(mug["radius"] - 0.0396) < 0.002
+    assert _angle_deg(mug["axis"], table["normal"]) < 3.0
+
+
+def test_growing_is_what_takes_the_mugs_second_arc(tmp_path):
+    """The test above can fail: without growing, K0 30 gives the one-arc cylinder."""
+    grown = _mug_with(tmp_path / "a", k0=30)
+    assert [g["n_points"][1] > g["n_points"][0] for g in grown.result["retrieval"]["grown"]] == [
+        True
+    ]
+    plain = _mug_with(tmp_path / "b", k0=30, merge={"grow": False})
+    (mug,) = [p for p in plain.result["primitives"] if p["type"] == "cylinder"]
+    assert mug["radius"] > 0.0416 and plain.result["retrieval"]["grown"] == []
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("k0", [20, 30, 40])
 def test_caixa_gives_no_curved_primitive_at_any_k0(tmp_path, k0):

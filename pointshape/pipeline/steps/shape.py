@@ -138,6 +138,11 @@ class MergeRules(BaseModel):
         description="a cylinder's slice radii: median |r_slice - r| / r at most this "
         "(a jug is no cylinder); null: off",
     )
+    grow: bool = Field(
+        True,
+        description="refit a sphere or cylinder over the unexplained points near it "
+        "when that explains them better (a wall's second arc)",
+    )
     max_on_larger: float | None = Field(
         0.5,
         description="no sphere or cylinder with more than this share of its points on "
@@ -252,6 +257,7 @@ def retrieve_shapes(ctx: RunContext, p: RetrieveShapesParams) -> None:
             {"components": m["components"], "shape": m["shape"]} for m in res.merger.merges_
         ],
         "rejected": res.merger.rejected_,
+        "grown": res.merger.grown_,
         "seconds": {k: round(v, 6) for k, v in res.timings.items()},
     }
     if res.second_pass is not None:
