@@ -957,7 +957,7 @@ class PrimitiveMerger:
         bottle, whose curled base a grown fit would follow, stays r 62.7 mm), and when it
         passes the final checks again: growing never makes a primitive of what was none.
         """
-        if p.type not in ("sphere", "cylinder") or not self.grow:
+        if p.type not in ("sphere", "cylinder") or not self.grow or not len(idx):
             return None
         q, near = p, idx
         try:
