@@ -35,11 +35,13 @@ steps:
     meshes: true
     views: [iso, front]
     point_size: 3
+    up: support                 # a scan's frame is not z-up: up along the table found
   - op: render
     cloud: components
     name: components
     color_by: label
     point_size: 3
+    up: support
   - op: export_meshes
     formats: [ply, obj]
   - op: export_cloud

@@ -20,6 +20,7 @@ from pointshape.render._camera import (
     intrinsics_from_fov,
     look_at,
     robust_bounds,
+    support_axes,
 )
 from pointshape.render._client import INSTALL_HINT, RenderWorker, probe, reset
 from pointshape.render._colors import (
@@ -73,5 +74,6 @@ __all__ = [
     "render_scenes",
     "reset",
     "robust_bounds",
+    "support_axes",
     "write_png",
 ]

@@ -148,6 +148,36 @@ def robust_bounds(points: np.typing.ArrayLike, trim: float = 0.01) -> tuple[np.n
     return pts.min(axis=0), pts.max(axis=0)
 
 
+def support_axes(
+    normal: np.typing.ArrayLike,
+    plane_point: np.typing.ArrayLike,
+    center: np.typing.ArrayLike,
+    sensor: np.typing.ArrayLike = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """View axes of a scan in its sensor's frame: up along a support plane, front from the sensor.
+
+    A camera or depth scan's frame is not z-up (PCL's stereo scans: y down, z forward), so
+    its named views would show a mug hanging below its table. Up is the support plane's
+    normal turned toward the sensor's side of it, forward the direction from the sensor to
+    ``center`` made level (the "front" view then looks from the sensor's side).
+
+    Returns
+    -------
+    axes : ndarray, shape (3, 3)
+        Rows: the world directions of the view frame's right, forward and up (a rotation).
+    """
+    up = np.asarray(normal, dtype=np.float64).reshape(3)
+    up = up / np.linalg.norm(up)
+    if up @ (np.asarray(sensor, dtype=np.float64) - np.asarray(plane_point, dtype=np.float64)) < 0:
+        up = -up
+    ahead = np.asarray(center, dtype=np.float64) - np.asarray(sensor, dtype=np.float64)
+    forward = ahead - (ahead @ up) * up
+    if np.linalg.norm(forward) < 1e-9 * max(np.linalg.norm(ahead), 1e-300):
+        forward = np.cross(up, np.eye(3)[int(np.argmin(np.abs(up)))])  # looking straight down
+    forward = forward / np.linalg.norm(forward)
+    return np.array([np.cross(forward, up), forward, up])
+
+
 def frame_view(
     points: np.typing.ArrayLike,
     view: str = "iso",
@@ -156,6 +186,7 @@ def frame_view(
     fov_deg: float = 30.0,
     fill: float = 0.85,
     trim: float = 0.01,
+    axes: np.typing.ArrayLike | None = None,
 ) -> PinholeCamera:
     """A camera that looks at the points from a named direction and fills the frame with them.
 
@@ -178,6 +209,9 @@ def frame_view(
         Fraction in (0, 1] of the frame the object's box may fill.
     trim : float
         Fraction of far points ignored (see :func:`robust_bounds`).
+    axes : array-like, shape (3, 3), optional
+        Rows: the world directions that the views take as right, forward (+y) and up (+z);
+        default the world's own (z up). See :func:`support_axes`.
 
     Returns
     -------
@@ -194,6 +228,11 @@ def frame_view(
     half = np.maximum((hi - lo) / 2.0, 0.005)  # at least 1 cm across
     center = (lo + hi) / 2.0
     back, up = (np.asarray(v, dtype=np.float64) for v in _VIEWS[view])
+    if axes is not None:
+        A = np.asarray(axes, dtype=np.float64)
+        if A.shape != (3, 3) or not np.allclose(A @ A.T, np.eye(3), atol=1e-6):
+            raise InputError(f"axes must be a 3 x 3 rotation (rows right, forward, up), got {A}")
+        back, up = back @ A, up @ A
     back = back / np.linalg.norm(back)
     R = look_at(center + back, center, up)[:3, :3]
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])

@@ -213,7 +213,7 @@ def write_png(path: str | Path, rgb: np.ndarray, compression: int = 6) -> Path:
     return atomic_write_bytes(path, encode_image(rgb[..., ::-1], ".png", compression))
 
 
-def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill, trim):
+def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill, trim, axes):
     width, height = check_image_size(width, height)
     geoms = _geometries(clouds, meshes)
     if isinstance(view, PinholeCamera):
@@ -221,7 +221,7 @@ def _scene_job(clouds, meshes, width, height, view, background, fov_deg, fill, t
     elif isinstance(view, Mapping):
         cam = camera_from_mapping(view, width, height)
     elif isinstance(view, str):
-        cam = frame_view(_framing_points(geoms), view, width, height, fov_deg, fill, trim)
+        cam = frame_view(_framing_points(geoms), view, width, height, fov_deg, fill, trim, axes)
     else:
         raise InputError(f"view must be 'iso', 'front', 'top' or a camera mapping, got {view!r}")
     if (cam.width, cam.height) != (width, height):
@@ -248,6 +248,7 @@ def render_scene(
     fov_deg: float = 30.0,
     fill: float = 0.85,
     trim: float = 0.01,
+    axes: np.typing.ArrayLike | None = None,
     worker: RenderWorker | None = None,
 ) -> np.ndarray:
     """Render clouds and meshes offscreen into a PNG.
@@ -274,6 +275,9 @@ def render_scene(
     trim : float
         Fraction of the points, farthest from their median, that the named views leave out
         of the framing (they are still drawn): outliers do not shrink the object.
+    axes : array-like, shape (3, 3), optional
+        The named views' right, forward and up as world directions (rows; default the
+        world's: z up); :func:`~pointshape.render.support_axes` makes them for a scan.
     worker : RenderWorker, optional
         Worker to render on (default: the process-wide one).
 
@@ -301,6 +305,7 @@ def render_scene(
                 "fov_deg": fov_deg,
                 "fill": fill,
                 "trim": trim,
+                "axes": axes,
             }
         ],
         worker=worker,
@@ -333,6 +338,7 @@ def render_scenes(
         "fov_deg",
         "fill",
         "trim",
+        "axes",
     }
     jobs, paths = [], []
     for i, sc in enumerate(scenes):
@@ -350,6 +356,7 @@ def render_scenes(
                 sc.get("fov_deg", 30.0),
                 sc.get("fill", 0.85),
                 sc.get("trim", 0.01),
+                sc.get("axes"),
             )
         )
         p = sc.get("path_png")

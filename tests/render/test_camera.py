@@ -2,7 +2,14 @@ import numpy as np
 import pytest
 
 from pointshape.errors import InputError
-from pointshape.render import VIEW_NAMES, frame_view, intrinsics_from_fov, look_at, robust_bounds
+from pointshape.render import (
+    VIEW_NAMES,
+    frame_view,
+    intrinsics_from_fov,
+    look_at,
+    robust_bounds,
+    support_axes,
+)
 
 RNG = np.random.default_rng(0)
 BOTTLE = np.c_[RNG.normal(0, 0.037, (500, 2)), RNG.uniform(0, 0.30, 500)]
@@ -70,3 +77,29 @@ def test_frame_view_fits_and_fills(view):
 def test_frame_view_bad_view():
     with pytest.raises(InputError, match="unknown view 'side'"):
         frame_view(BOTTLE, "side")
+
+
+def test_support_axes_of_a_scan_in_a_y_down_camera_frame():
+    """PCL's scans: camera at the origin, y down, z forward, a table below and ahead. Up is
+    the table normal turned toward the camera (-y), forward level and away from the camera."""
+    normal = np.array([-0.0162, 0.8377, 0.5459])  # PCL's table plane normal, pointing down
+    A = support_axes(normal, [0.0, 0.3, 1.0], [0.0, 0.25, 1.0])
+    np.testing.assert_allclose(A @ A.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(A) == pytest.approx(1.0)
+    np.testing.assert_allclose(A[2], -normal / np.linalg.norm(normal), atol=1e-12)
+    assert A[1] @ [0, 0, 1] > 0.5 and abs(A[1] @ A[2]) < 1e-12
+
+
+def test_frame_view_with_axes_puts_up_up_and_front_on_the_sensor_side():
+    normal = np.array([0.0, 1.0, 0.0])  # a floor under a y-down camera
+    pts = np.c_[RNG.uniform(-0.2, 0.2, 300), np.full(300, 0.4), RNG.uniform(0.8, 1.2, 300)]
+    A = support_axes(normal, [0, 0.4, 1.0], pts.mean(0))
+    front = frame_view(pts, "front", 320, 240, axes=A)
+    eye = -front.world2camera[:3, :3].T @ front.world2camera[:3, 3]
+    assert eye[2] < pts[:, 2].min()  # looking from the camera's side (z < the scene)
+    # a point above the floor (toward -y) appears above the centre in the image (smaller v)
+    c = pts.mean(0)
+    v_above = front.project((c + [0, -0.1, 0])[None])[0, 1]
+    assert v_above < front.project(c[None])[0, 1]
+    with pytest.raises(InputError, match="axes must be a 3 x 3 rotation"):
+        frame_view(pts, "front", axes=np.ones((3, 3)))

@@ -48,6 +48,20 @@ def test_render_step_single_view_name_and_label_colours(renderer, tmp_path):
     assert ctx.result["renders"][0]["color_by"] == "label"
 
 
+def test_render_step_up_along_the_support_plane(renderer, tmp_path):
+    """``up: support`` takes the views' up from the largest plane found, turned toward
+    the sensor at the origin; before any plane it keeps the frame's z."""
+    ctx = _ctx(tmp_path)
+    render(ctx, RenderParams(name="before", up="support", width=96, height=64))
+    ctx.result["primitives"] = [
+        {"type": "plane", "n_points": 10, "normal": [1.0, 0, 0], "center": [0, 0, 0.1]},
+        {"type": "plane", "n_points": 300, "normal": [0, 0, 1.0], "center": [0, 0, 0.5]},
+    ]
+    render(ctx, RenderParams(name="after", up="support", width=96, height=64))
+    assert [r["up"] for r in ctx.result["renders"]] == [None, [0.0, 0.0, -1.0]]
+    assert (ctx.out_dir / "after.png").stat().st_size > 300
+
+
 def test_render_step_missing_attribute_is_a_config_error(tmp_path):
     ctx = _ctx(tmp_path)
     with pytest.raises(

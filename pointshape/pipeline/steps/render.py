@@ -37,6 +37,12 @@ class RenderParams(StepParams):
     width: int = Field(1280, ge=64, le=4096)
     height: int = Field(960, ge=64, le=4096)
     point_size: float = Field(4.0, ge=0.5, le=32)
+    up: Literal["z", "support"] = Field(
+        "z",
+        description="z: the frame's +z is up in the views; support: up along the largest "
+        "plane found (turned toward the sensor at the origin) and front from the sensor, "
+        "for scans in a camera frame (PCL's: y down)",
+    )
     frame_trim: float = Field(
         0.01,
         ge=0,
@@ -75,6 +81,7 @@ def render(ctx: RunContext, p: RenderParams) -> None:
             else:
                 m["opacity"] = p.mesh_opacity
             meshes.append(m)
+    axes = _support_axes(ctx, clouds) if p.up == "support" else None
     files = [f"{p.name}.png"] if len(p.views) == 1 else [f"{p.name}_{v}.png" for v in p.views]
     scenes = [
         {
@@ -85,6 +92,7 @@ def render(ctx: RunContext, p: RenderParams) -> None:
             "height": p.height,
             "view": v,
             "trim": p.frame_trim,
+            "axes": axes,
         }
         for f, v in zip(files, p.views, strict=True)
     ]
@@ -104,5 +112,20 @@ def render(ctx: RunContext, p: RenderParams) -> None:
                 "color_by": p.color_by,
                 "n_points": int(sum(len(c["points"]) for c in clouds)),
                 "n_meshes": len(meshes),
+                "up": None if axes is None else [round(float(c), 6) for c in axes[2]],
             }
         )
+
+
+def _support_axes(ctx: RunContext, clouds: list[dict]):
+    """View axes from the largest plane of the retrieval (None before one, or without)."""
+    import numpy as np
+
+    from pointshape.render import support_axes
+
+    planes = [q for q in ctx.result.get("primitives", []) if q.get("type") == "plane"]
+    if not planes:
+        return None
+    support = max(planes, key=lambda q: q["n_points"])
+    center = np.median(np.concatenate([c["points"] for c in clouds]), axis=0)
+    return support_axes(support["normal"], support["center"], center)
