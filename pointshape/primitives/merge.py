@@ -724,6 +724,7 @@ class PrimitiveMerger:
                 continue
             grown = self._grow(X, inlier & np.isin(point_labels, (-1, i)), p, idx, larger, thr)
             if grown is not None:
+                point_labels[idx] = -1  # the grown fit may leave some of its old points
                 p, idx = grown
                 point_labels[idx] = i
             kept.append(i)

@@ -177,6 +177,14 @@ def test_growing_is_what_takes_the_mugs_second_arc(tmp_path):
     assert [g["n_points"][1] > g["n_points"][0] for g in grown.result["retrieval"]["grown"]] == [
         True
     ]
+    # the labelled cloud agrees with the grown primitive's count
+    import open3d as o3d
+
+    labels = np.asarray(
+        o3d.t.io.read_point_cloud(str(grown.out_dir / "labelled.ply")).point["label"].numpy()
+    ).ravel()
+    for i, p in enumerate(grown.result["primitives"]):
+        assert int((labels == i).sum()) == p["n_points"]
     plain = _mug_with(tmp_path / "b", k0=30, merge={"grow": False})
     (mug,) = [p for p in plain.result["primitives"] if p["type"] == "cylinder"]
     assert mug["radius"] > 0.0416 and plain.result["retrieval"]["grown"] == []
