@@ -22,6 +22,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 from collections.abc import Iterator, Sequence
@@ -90,13 +91,32 @@ def interrupts_raise(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM)) -
         ):
             saved[sig] = old
             signal.signal(sig, _raise_interrupted)
+    hook = sys.unraisablehook
     if saved:  # no block around this one handles these signals: earlier ones are done with
         _pending.clear()
+        sys.unraisablehook = _quiet_interrupted(hook)
     try:
         yield
     finally:
         for sig, old in saved.items():
             signal.signal(sig, old)
+        sys.unraisablehook = hook
+
+
+def _quiet_interrupted(hook):
+    """``sys.unraisablehook`` that says nothing of an :class:`Interrupted`.
+
+    A signal that lands in a weak-reference callback or a ``__del__`` (an import lock's
+    callback did, in a loaded test run) raises there, where Python can only print
+    "Exception ignored in ..." and go on; the run then stops at the next
+    :func:`raise_if_interrupted` with its one line. Everything else goes to ``hook``.
+    """
+
+    def quiet(unraisable) -> None:
+        if not isinstance(unraisable.exc_value, Interrupted):
+            hook(unraisable)
+
+    return quiet
 
 
 def _umask() -> int:

@@ -12,6 +12,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 
@@ -198,6 +199,34 @@ def test_a_swallowed_ctrl_c_during_imports_still_stops_the_run(tmp_path, monkeyp
     # the next run in the same process is not taken for interrupted
     monkeypatch.setattr(cli, "_load_commands", load)
     assert main(["run", str(_light_pipeline(tmp_path)), "--out", str(out)]) == 0
+
+
+class _SignalsWhenCollected:
+    """Delivers SIGINT from ``__del__``, where Python can only report the exception."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+
+
+def test_ctrl_c_inside_a_del_prints_only_its_one_line(tmp_path, monkeypatch, capsys):
+    """In a loaded CI-like run SIGTERM landed in an import lock's weak-reference callback:
+    "Exception ignored in ..." and a traceback came before the one line."""
+    import pointshape.cli as cli
+
+    load = cli._load_commands
+
+    def load_and_collect():
+        load()
+        obj = _SignalsWhenCollected()
+        del obj
+
+    monkeypatch.setattr(cli, "_load_commands", load_and_collect)
+    monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)  # not pytest's
+    out = tmp_path / "run"
+    assert main(["run", str(_light_pipeline(tmp_path)), "--out", str(out)]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["interrupted"]
+    assert not out.exists()
 
 
 def test_a_swallowed_sigterm_in_a_block_keeps_the_staging_folder_from_becoming_the_run(tmp_path):
