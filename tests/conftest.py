@@ -1,4 +1,5 @@
-"""Shared test fixtures: paths to the shipped datasets (tests never need ../shared)."""
+"""Shared test fixtures: paths to the shipped datasets (tests never need ../shared), the
+render probe."""
 
 from __future__ import annotations
 
@@ -25,3 +26,15 @@ def pipelines_dir() -> Path:
 @pytest.fixture
 def configs_dir() -> Path:
     return CONFIGS
+
+
+@pytest.fixture(scope="module")
+def renderer() -> str:
+    """The render probe's verdict; skips the test, with the reason, where offscreen
+    rendering fails here."""
+    from pointshape import render
+
+    ok, reason = render.probe()
+    if not ok:
+        pytest.skip(f"offscreen rendering unavailable: {reason}")
+    return reason

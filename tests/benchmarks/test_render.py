@@ -25,13 +25,6 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def renderer():
-    ok, reason = render.probe()
-    if not ok:
-        pytest.skip(f"offscreen rendering unavailable: {reason}")
-
-
-@pytest.fixture(scope="module")
 def trace():
     rng = np.random.default_rng(0)
     th = np.linspace(0, 60 * np.pi, 1800) + rng.normal(0, 0.02, 1800)

@@ -1,19 +1,10 @@
-"""Render fixtures: skip (with the probe's reason) where offscreen rendering is unavailable."""
+"""Render fixtures: a worker made to fail on purpose (`renderer` is in tests/conftest.py)."""
 
 from __future__ import annotations
 
 import pytest
 
 from pointshape import render
-
-
-@pytest.fixture
-def renderer():
-    """The shared render worker's verdict; skips the test, with the reason, if rendering fails."""
-    ok, reason = render.probe()
-    if not ok:
-        pytest.skip(f"offscreen rendering unavailable: {reason}")
-    return reason
 
 
 @pytest.fixture

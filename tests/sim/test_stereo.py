@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 import yaml
 
-from pointshape import render
 from pointshape.errors import ConfigError, InputError
 from pointshape.sim import stereo as S
 
@@ -37,14 +36,6 @@ RIG_JSON_KEYS = {
     "camera_left2world",
     "tracker2camera",
 }
-
-
-@pytest.fixture(scope="module")
-def renderer():
-    ok, reason = render.probe()
-    if not ok:
-        pytest.skip(f"offscreen rendering unavailable: {reason}")
-    return reason
 
 
 def _small_scene(folder: Path, **over) -> Path:

@@ -7,10 +7,8 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 import yaml
 
-from pointshape import render
 from pointshape.sim import stereo as S
 from pointshape.sim.objects import load_object, object_from_mapping
 
@@ -68,14 +66,6 @@ ALL_TYPES = {
         },
     ],
 }
-
-
-@pytest.fixture(scope="module")
-def renderer():
-    ok, reason = render.probe()
-    if not ok:
-        pytest.skip(f"offscreen rendering unavailable: {reason}")
-    return reason
 
 
 def test_every_type_gets_textured_meshes_on_its_surface():
