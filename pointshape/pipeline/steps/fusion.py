@@ -381,6 +381,7 @@ class RenderFusionParams(StepParams):
 def render_fusion(ctx: RunContext, p: RenderFusionParams) -> None:
     from pointshape.errors import RenderError
     from pointshape.fusion.plots import plot_maps, plot_slice, shaded_vertex_colors
+    from pointshape.pipeline.steps.render import view_scenes
     from pointshape.render import INDEX_RGB, render_scenes
 
     state = fusion_state(ctx)
@@ -403,21 +404,16 @@ def render_fusion(ctx: RunContext, p: RenderFusionParams) -> None:
         if len(F)
         else []
     )
-    files = (
-        [f"{p.name}_mesh.png"] if len(p.views) == 1 else [f"{p.name}_mesh_{v}.png" for v in p.views]
+    files, scenes = view_scenes(
+        ctx,
+        f"{p.name}_mesh",
+        p.views,
+        clouds=clouds,
+        meshes=meshes,
+        width=p.width,
+        height=p.height,
+        trim=0.0,
     )
-    scenes = [
-        {
-            "path_png": ctx.output(f),
-            "clouds": clouds,
-            "meshes": meshes,
-            "width": p.width,
-            "height": p.height,
-            "view": v,
-            "trim": 0.0,
-        }
-        for f, v in zip(files, p.views, strict=True)
-    ]
     try:
         if clouds or meshes:
             render_scenes(scenes)

@@ -82,20 +82,17 @@ def render(ctx: RunContext, p: RenderParams) -> None:
                 m["opacity"] = p.mesh_opacity
             meshes.append(m)
     axes = _support_axes(ctx, clouds) if p.up == "support" else None
-    files = [f"{p.name}.png"] if len(p.views) == 1 else [f"{p.name}_{v}.png" for v in p.views]
-    scenes = [
-        {
-            "path_png": ctx.output(f),
-            "clouds": clouds,
-            "meshes": meshes,
-            "width": p.width,
-            "height": p.height,
-            "view": v,
-            "trim": p.frame_trim,
-            "axes": axes,
-        }
-        for f, v in zip(files, p.views, strict=True)
-    ]
+    files, scenes = view_scenes(
+        ctx,
+        p.name,
+        p.views,
+        clouds=clouds,
+        meshes=meshes,
+        width=p.width,
+        height=p.height,
+        trim=p.frame_trim,
+        axes=axes,
+    )
     try:
         render_scenes(scenes)
     except InputError as exc:
@@ -115,6 +112,16 @@ def render(ctx: RunContext, p: RenderParams) -> None:
                 "up": None if axes is None else [round(float(c), 6) for c in axes[2]],
             }
         )
+
+
+def view_scenes(ctx: RunContext, stem: str, views, **scene) -> tuple[list[str], list[dict]]:
+    """One scene of :func:`pointshape.render.render_scenes` per named view, and its file:
+    ``STEM.png`` for one view, ``STEM_<view>.png`` for more (each a run output)."""
+    files = [f"{stem}.png"] if len(views) == 1 else [f"{stem}_{v}.png" for v in views]
+    scenes = [
+        {"path_png": ctx.output(f), "view": v, **scene} for f, v in zip(files, views, strict=True)
+    ]
+    return files, scenes
 
 
 def _support_axes(ctx: RunContext, clouds: list[dict]):
