@@ -686,11 +686,9 @@ class PrimitiveMerger:
                 idx = idx[_trim_extent(X[idx], p, thr)]
                 q = None
                 if len(idx) >= min_n:
-                    fit_idx = idx
-                    if not last and self.max_points is not None and len(idx) > self.max_points:
-                        # the plain rounds only move the primitive to its points: a seeded
-                        # subset is enough; the last (robust) refit uses every point
-                        fit_idx = np.sort(self._rng.choice(idx, self.max_points, replace=False))
+                    # the plain rounds only move the primitive to its points: a seeded subset
+                    # is enough; the last (robust) refit uses every point
+                    fit_idx = idx if last else self._at_most(idx)
                     try:
                         q = _refit(X[fit_idx], p, self.loss if last else None)
                     except InputError:
